@@ -1,0 +1,1 @@
+"""Contact laws: the normal and tangential pair evaluators (pure scalar numba functions)."""

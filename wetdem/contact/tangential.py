@@ -1,0 +1,50 @@
+"""Tangential contact law: linear spring with Coulomb limit (Cundall–Strack)."""
+import math
+
+from numba import njit
+
+
+@njit(cache=True)
+def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
+    """Tangential force [N] from the spring ξ = xi[k] (updated in place), Cundall & Strack (1979).
+
+    ξ is first rotated into the current tangent plane (projected on it and rescaled to its old
+    length), then incremented by v_t dt. The trial force f_t = −k_t ξ − γ_t v_t is truncated at the
+    Coulomb limit μ|f_n|, |f_n| the elastic-dissipative normal force (never the capillary force);
+    when it is, ξ is reset to the value that gives exactly that force: ξ = −(f_t + γ_t v_t)/k_t.
+    Returns the force on particle i (contact normal n̂ points from j to i, v_t is v_i − v_j there).
+    """
+    sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
+    old2 = sx * sx + sy * sy + sz * sz
+    if old2 > 0.0:
+        sn = sx * nx + sy * ny + sz * nz
+        sx -= sn * nx
+        sy -= sn * ny
+        sz -= sn * nz
+        new2 = sx * sx + sy * sy + sz * sz
+        if new2 > 0.0:
+            scale = math.sqrt(old2 / new2)
+            sx *= scale
+            sy *= scale
+            sz *= scale
+    sx += vtx * dt
+    sy += vty * dt
+    sz += vtz * dt
+    fx = -kt * sx - gt * vtx
+    fy = -kt * sy - gt * vty
+    fz = -kt * sz - gt * vtz
+    f2 = fx * fx + fy * fy + fz * fz
+    limit = mu * fn_abs
+    if f2 > limit * limit:
+        scale = limit / math.sqrt(f2)
+        fx *= scale
+        fy *= scale
+        fz *= scale
+        if kt > 0.0:
+            sx = -(fx + gt * vtx) / kt
+            sy = -(fy + gt * vty) / kt
+            sz = -(fz + gt * vtz) / kt
+    xi[k, 0] = sx
+    xi[k, 1] = sy
+    xi[k, 2] = sz
+    return fx, fy, fz

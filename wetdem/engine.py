@@ -1,0 +1,324 @@
+"""The compiled time step: neighbour update → force pass → integration, run in chunks of steps.
+
+Integration is velocity Verlet (kick–drift–kick), symplectic for conservative forces:
+v ← v + ½Δt a;  x ← x + Δt v;  forces;  v ← v + ½Δt a  (the same for ω with τ/I).
+Forces go into one buffer per thread chunk (no atomics); a particle's force is the sum of the buffers
+in chunk order, so a run is bit-identical for a given thread count.
+
+Optional parts are passed as ``None`` when a scene does not use them (walls, periodic box); numba
+compiles a separate specialisation without that code.
+"""
+import math
+
+from numba import njit, prange
+
+from .contact.normal import linear_spring_dashpot
+from .contact.tangential import coulomb_spring
+from .geometry.walls import move_walls, wall_distance, wall_surface_velocity
+from .neighbors import (bin_particles, build_pairs, carry_history, copy_list, layout_grid, permute_rows,
+                        wrap_periodic)
+from .state import NO_IMAGE
+
+# params layout (float64 array)
+DT, GX, GY, GZ, SKIN, REACH, CELL, TENSION, FRICTION, ROTATE, SORT_INTERVAL = range(11)
+N_PARAMS = 11
+# counters layout (int64 array)
+STEPS, BUILDS, NEEDED_PAIRS, LOST = range(4)
+N_COUNTERS = 4
+
+OK = 0
+GROW_PAIRS = 1
+LOST_CONTACT = 2
+
+
+@njit(cache=True)
+def _pair_forces(i, P, NL, T, f, tq, dt, tension, friction, periodic):
+    """Contact forces of particle i with its half-list partners j > i (written to i and j)."""
+    x0, x1, x2 = P.pos[i, 0], P.pos[i, 1], P.pos[i, 2]
+    ri = P.radius[i]
+    vi0, vi1, vi2 = P.vel[i, 0], P.vel[i, 1], P.vel[i, 2]
+    wi0, wi1, wi2 = P.omega[i, 0], P.omega[i, 1], P.omega[i, 2]
+    si = P.species[i]
+    for k in range(NL.start[i], NL.start[i + 1]):
+        j = NL.j[k]
+        d0 = x0 - P.pos[j, 0]
+        d1 = x1 - P.pos[j, 1]
+        d2 = x2 - P.pos[j, 2]
+        if periodic is not None:
+            code = NL.image[k]
+            if code != NO_IMAGE:
+                d0 -= periodic.shift[code, 0]
+                d1 -= periodic.shift[code, 1]
+                d2 -= periodic.shift[code, 2]
+        dist2 = d0 * d0 + d1 * d1 + d2 * d2
+        rsum = ri + P.radius[j]
+        if dist2 >= rsum * rsum:
+            if NL.touch[k]:
+                NL.touch[k] = 0
+                if friction:
+                    NL.xi[k, 0] = 0.0
+                    NL.xi[k, 1] = 0.0
+                    NL.xi[k, 2] = 0.0
+            continue
+        dist = math.sqrt(dist2)
+        inv = 1.0 / dist
+        n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+        overlap = rsum - dist
+        ai = ri - 0.5 * overlap
+        aj = P.radius[j] - 0.5 * overlap
+        s0 = ai * wi0 + aj * P.omega[j, 0]
+        s1 = ai * wi1 + aj * P.omega[j, 1]
+        s2 = ai * wi2 + aj * P.omega[j, 2]
+        # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
+        c0 = vi0 - P.vel[j, 0] - (s1 * n2 - s2 * n1)
+        c1 = vi1 - P.vel[j, 1] - (s2 * n0 - s0 * n2)
+        c2 = vi2 - P.vel[j, 2] - (s0 * n1 - s1 * n0)
+        vn = c0 * n0 + c1 * n1 + c2 * n2
+        sj = P.species[j]
+        fn = linear_spring_dashpot(overlap, vn, T.kn[si, sj], T.gn[si, sj], tension)
+        F0, F1, F2 = fn * n0, fn * n1, fn * n2
+        NL.touch[k] = 1
+        if friction:
+            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, NL.xi, k, dt,
+                                        T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], abs(fn))
+            F0 += t0
+            F1 += t1
+            F2 += t2
+            # torque on i: (−a_i n̂) × f_t ; on j: (a_j n̂) × (−f_t)
+            m0 = n1 * t2 - n2 * t1
+            m1 = n2 * t0 - n0 * t2
+            m2 = n0 * t1 - n1 * t0
+            tq[i, 0] -= ai * m0
+            tq[i, 1] -= ai * m1
+            tq[i, 2] -= ai * m2
+            tq[j, 0] -= aj * m0
+            tq[j, 1] -= aj * m1
+            tq[j, 2] -= aj * m2
+        f[i, 0] += F0
+        f[i, 1] += F1
+        f[i, 2] += F2
+        f[j, 0] -= F0
+        f[j, 1] -= F1
+        f[j, 2] -= F2
+
+
+@njit(cache=True)
+def _wall_forces(i, P, T, walls, f, tq, dt, tension, friction):
+    """Contact forces between particle i and every wall (contact point on the wall surface)."""
+    x0, x1, x2 = P.pos[i, 0], P.pos[i, 1], P.pos[i, 2]
+    ri = P.radius[i]
+    si = P.species[i]
+    for w in range(walls.kind.shape[0]):
+        dist, n0, n1, n2 = wall_distance(walls, w, x0, x1, x2)
+        overlap = ri - dist
+        if overlap <= 0.0:
+            if walls.touch[i, w]:
+                walls.touch[i, w] = 0
+                walls.xi[i, w, 0] = 0.0
+                walls.xi[i, w, 1] = 0.0
+                walls.xi[i, w, 2] = 0.0
+            continue
+        a = ri - overlap
+        u0, u1, u2 = wall_surface_velocity(walls, w, x0 - a * n0, x1 - a * n1, x2 - a * n2)
+        w0, w1, w2 = P.omega[i, 0], P.omega[i, 1], P.omega[i, 2]
+        # v_c = v_i + ω_i × (−a n̂) − v_wall(c)
+        c0 = P.vel[i, 0] - a * (w1 * n2 - w2 * n1) - u0
+        c1 = P.vel[i, 1] - a * (w2 * n0 - w0 * n2) - u1
+        c2 = P.vel[i, 2] - a * (w0 * n1 - w1 * n0) - u2
+        vn = c0 * n0 + c1 * n1 + c2 * n2
+        sw = walls.species[w]
+        fn = linear_spring_dashpot(overlap, vn, T.kn[si, sw], T.gn[si, sw], tension)
+        F0, F1, F2 = fn * n0, fn * n1, fn * n2
+        walls.touch[i, w] = 1
+        if friction:
+            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, walls.xi[i], w,
+                                        dt, T.kt[si, sw], T.gt[si, sw], T.mu[si, sw], abs(fn))
+            F0 += t0
+            F1 += t1
+            F2 += t2
+            tq[i, 0] -= a * (n1 * t2 - n2 * t1)
+            tq[i, 1] -= a * (n2 * t0 - n0 * t2)
+            tq[i, 2] -= a * (n0 * t1 - n1 * t0)
+        f[i, 0] += F0
+        f[i, 1] += F1
+        f[i, 2] += F2
+
+
+@njit(cache=True, parallel=True)
+def force_pass(P, F, NL, T, params, walls, periodic):
+    """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]."""
+    dt = params[DT]
+    tension = params[TENSION] != 0.0
+    friction = params[FRICTION] != 0.0
+    n = P.pos.shape[0]
+    force, torque, bounds = F.force, F.torque, F.bounds
+    n_chunks = bounds.shape[0] - 1
+    for c in prange(n_chunks):
+        f = force[c]
+        tq = torque[c]
+        for i in range(n):
+            f[i, 0] = 0.0
+            f[i, 1] = 0.0
+            f[i, 2] = 0.0
+        if friction:
+            for i in range(n):
+                tq[i, 0] = 0.0
+                tq[i, 1] = 0.0
+                tq[i, 2] = 0.0
+        for i in range(bounds[c], bounds[c + 1]):
+            _pair_forces(i, P, NL, T, f, tq, dt, tension, friction, periodic)
+            if walls is not None:
+                _wall_forces(i, P, T, walls, f, tq, dt, tension, friction)
+
+
+@njit(cache=True, parallel=True)
+def kick(P, F, params, drift, max_disp2):
+    """Half kick v += ½Δt (F/m + g) (and ω += ½Δt τ/I); with ``drift`` also x += Δt v, recording each
+    chunk's largest squared displacement since the last neighbour build in ``max_disp2``."""
+    h = 0.5 * params[DT]
+    dt = params[DT]
+    g0, g1, g2 = params[GX], params[GY], params[GZ]
+    rotate = params[ROTATE] != 0.0
+    # plain local arrays: numba's parfor drops writes made through a tuple attribute
+    pos, vel, omega, start = P.pos, P.vel, P.omega, P.pos_at_build
+    inv_mass, inv_inertia = P.inv_mass, P.inv_inertia
+    force, torque, bounds = F.force, F.torque, F.bounds
+    n_chunks = bounds.shape[0] - 1
+    for c in prange(n_chunks):
+        largest = 0.0
+        for i in range(bounds[c], bounds[c + 1]):
+            im = inv_mass[i]
+            if im > 0.0:
+                f0 = 0.0
+                f1 = 0.0
+                f2 = 0.0
+                for b in range(n_chunks):
+                    f0 += force[b, i, 0]
+                    f1 += force[b, i, 1]
+                    f2 += force[b, i, 2]
+                vel[i, 0] += h * (f0 * im + g0)
+                vel[i, 1] += h * (f1 * im + g1)
+                vel[i, 2] += h * (f2 * im + g2)
+                if rotate:
+                    ii = inv_inertia[i]
+                    t0 = 0.0
+                    t1 = 0.0
+                    t2 = 0.0
+                    for b in range(n_chunks):
+                        t0 += torque[b, i, 0]
+                        t1 += torque[b, i, 1]
+                        t2 += torque[b, i, 2]
+                    omega[i, 0] += h * t0 * ii
+                    omega[i, 1] += h * t1 * ii
+                    omega[i, 2] += h * t2 * ii
+            if drift:
+                pos[i, 0] += dt * vel[i, 0]
+                pos[i, 1] += dt * vel[i, 1]
+                pos[i, 2] += dt * vel[i, 2]
+                e0 = pos[i, 0] - start[i, 0]
+                e1 = pos[i, 1] - start[i, 1]
+                e2 = pos[i, 2] - start[i, 2]
+                largest = max(largest, e0 * e0 + e1 * e1 + e2 * e2)
+        max_disp2[c] = largest
+
+
+@njit(cache=True)
+def _permute_particles(P, walls, S, order):
+    permute_rows(P.pos, order, S.v3)
+    permute_rows(P.vel, order, S.v3)
+    permute_rows(P.omega, order, S.v3)
+    permute_rows(P.radius, order, S.v1)
+    permute_rows(P.inv_mass, order, S.v1)
+    permute_rows(P.inv_inertia, order, S.v1)
+    permute_rows(P.species, order, S.i32)
+    permute_rows(P.ids, order, S.i64)
+    if walls is not None:
+        permute_rows(walls.touch, order, S.w1)
+        permute_rows(walls.xi, order, S.w3)
+
+
+@njit(cache=True)
+def _balance_chunks(NL, bounds):
+    """Chunk boundaries with about equal numbers of pairs (then of particles) per chunk."""
+    n = NL.start.shape[0] - 1
+    n_chunks = bounds.shape[0] - 1
+    total = NL.start[n] + n
+    i = 0
+    bounds[0] = 0
+    for c in range(1, n_chunks):
+        target = total * c // n_chunks
+        while i < n and NL.start[i] + i < target:
+            i += 1
+        bounds[c] = i
+    bounds[n_chunks] = n
+
+
+@njit(cache=True)
+def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
+    """Neighbour rebuild: wrap periodic centres, (every few builds) re-sort the particles along the
+    cells, build the new half list, carry the contact history over. Returns a status code; on
+    GROW_* nothing is lost and the caller grows the arrays and calls again."""
+    if periodic is not None:
+        wrap_periodic(P.pos, periodic)
+    n = P.pos.shape[0]
+    n_cells = layout_grid(P.pos, params[CELL], periodic, grid)
+    bin_particles(P.pos, grid, n_cells)
+    interval = int(params[SORT_INTERVAL])
+    reorder = interval > 0 and counters[BUILDS] % interval == 0
+    if reorder:
+        for k in range(n):
+            grid.order[k] = grid.items[k]
+            grid.new_of_old[grid.items[k]] = k
+        _permute_particles(P, walls, S, grid.order)
+        permute_rows(grid.cell_of, grid.order, S.i64)
+        for k in range(n):
+            grid.items[k] = k
+    n_pairs = build_pairs(P.pos, P.radius, params[REACH], grid, periodic, NS.start, NS.j, NS.image)
+    if n_pairs < 0:
+        if reorder:
+            _permute_particles(P, walls, S, grid.new_of_old)
+        counters[NEEDED_PAIRS] = -n_pairs
+        return GROW_PAIRS
+    lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, params[FRICTION] != 0.0)
+    copy_list(NS, NL, n_pairs)
+    for i in range(n):
+        P.pos_at_build[i, 0] = P.pos[i, 0]
+        P.pos_at_build[i, 1] = P.pos[i, 1]
+        P.pos_at_build[i, 2] = P.pos[i, 2]
+    _balance_chunks(NL, F.bounds)
+    counters[BUILDS] += 1
+    if lost:
+        counters[LOST] += lost
+        return LOST_CONTACT
+    return OK
+
+
+@njit(cache=True)
+def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic):
+    """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
+    its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
+    limit2 = 0.25 * params[SKIN] * params[SKIN]
+    for step in range(n_steps):
+        rebuild_now = pending and step == 0
+        if not rebuild_now:
+            kick(P, F, params, True, max_disp2)
+            if walls is not None:
+                move_walls(walls, params[DT])
+            rebuild_now = max_disp2.max() > limit2
+        if rebuild_now:
+            status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
+            if status != OK:
+                return step, status
+        force_pass(P, F, NL, T, params, walls, periodic)
+        kick(P, F, params, False, max_disp2)
+        counters[STEPS] += 1
+    return n_steps, OK
+
+
+@njit(cache=True)
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic):
+    """First neighbour build and force evaluation before the first step."""
+    status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
+    if status == OK:
+        force_pass(P, F, NL, T, params, walls, periodic)
+    return status

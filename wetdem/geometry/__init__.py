@@ -1,0 +1,1 @@
+"""Geometry: analytic wall primitives and domains (box; the split-bottom cell comes later)."""

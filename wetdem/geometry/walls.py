@@ -1,0 +1,107 @@
+"""Analytic wall primitives: infinite plane and cylinder (particles inside or outside).
+
+A wall may translate with a constant velocity and spin with a constant angular velocity about its
+own normal (plane) or axis (cylinder) through its point; spinning leaves the surface in place and only
+gives it a tangential surface velocity v_w + Ω ê × (c − p) at the contact point c.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from ..state import Walls
+
+PLANE = 0
+CYLINDER = 1
+
+
+@njit(cache=True)
+def wall_distance(walls, w, x0, x1, x2):
+    """Distance from a centre to wall ``w``'s surface and the unit normal from the wall to the centre.
+
+    Plane: d = (x − p)·n̂.  Cylinder of radius R about axis ê through p, with ρ the distance of x from
+    the axis: inside d = R − ρ, n̂ towards the axis; outside d = ρ − R, n̂ away from it.
+    """
+    p0 = x0 - walls.point[w, 0]
+    p1 = x1 - walls.point[w, 1]
+    p2 = x2 - walls.point[w, 2]
+    e0, e1, e2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
+    along = p0 * e0 + p1 * e1 + p2 * e2
+    if walls.kind[w] == PLANE:
+        return along, e0, e1, e2
+    q0 = p0 - along * e0
+    q1 = p1 - along * e1
+    q2 = p2 - along * e2
+    rho = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    if rho == 0.0:
+        return walls.radius[w], 1.0, 0.0, 0.0
+    inv = 1.0 / rho
+    if walls.inside[w]:
+        return walls.radius[w] - rho, -q0 * inv, -q1 * inv, -q2 * inv
+    return rho - walls.radius[w], q0 * inv, q1 * inv, q2 * inv
+
+
+@njit(cache=True)
+def wall_surface_velocity(walls, w, c0, c1, c2):
+    """Velocity of wall ``w``'s surface at the point c: v_w + Ω ê × (c − p)."""
+    om = walls.spin[w]
+    v0, v1, v2 = walls.velocity[w, 0], walls.velocity[w, 1], walls.velocity[w, 2]
+    if om != 0.0:
+        e0, e1, e2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
+        r0 = c0 - walls.point[w, 0]
+        r1 = c1 - walls.point[w, 1]
+        r2 = c2 - walls.point[w, 2]
+        v0 += om * (e1 * r2 - e2 * r1)
+        v1 += om * (e2 * r0 - e0 * r2)
+        v2 += om * (e0 * r1 - e1 * r0)
+    return v0, v1, v2
+
+
+@njit(cache=True)
+def move_walls(walls, dt):
+    for w in range(walls.kind.shape[0]):
+        for a in range(3):
+            walls.point[w, a] += dt * walls.velocity[w, a]
+
+
+def wall_tables(scene):
+    """The scene's walls (box faces that are not periodic, then [[walls]]) as plain dicts."""
+    walls = []
+    geo = scene["geometry"]
+    names = [s["name"] for s in scene.species]
+    default_species = geo["wall_species"] or names[0]
+    if geo["kind"] == "box":
+        for axis in range(3):
+            if geo["periodic"][axis]:
+                continue
+            for side, corner in ((1.0, geo["lower"]), (-1.0, geo["upper"])):
+                normal = [0.0, 0.0, 0.0]
+                normal[axis] = side
+                walls.append(dict(type="plane", point=list(corner), normal=normal, velocity=[0.0] * 3,
+                                  angular_velocity=0.0, species=default_species, radius=None, inside=True,
+                                  axis=[0.0, 0.0, 1.0]))
+    for w in scene["walls"]:
+        walls.append(dict(w, species=w["species"] or names[0]))
+    return walls
+
+
+def make_walls(tables, species_index, n_particles):
+    """Walls arrays from wall dicts (``wall_tables``); the history arrays are sized for the particles."""
+    n = len(tables)
+    kind = np.array([PLANE if w["type"] == "plane" else CYLINDER for w in tables], np.int32)
+    direction = np.zeros((n, 3))
+    for k, w in enumerate(tables):
+        vec = np.asarray(w["normal"] if w["type"] == "plane" else w["axis"], float)
+        direction[k] = vec / np.linalg.norm(vec)
+    return Walls(
+        kind=kind,
+        point=np.array([w["point"] for w in tables], float).reshape(n, 3),
+        direction=direction,
+        radius=np.array([w["radius"] or 0.0 for w in tables], float),
+        inside=np.array([1 if w["inside"] else 0 for w in tables], np.int8),
+        velocity=np.array([w["velocity"] for w in tables], float).reshape(n, 3),
+        spin=np.array([w["angular_velocity"] for w in tables], float),
+        species=np.array([species_index[w["species"]] for w in tables], np.int32),
+        touch=np.zeros((n_particles, n), np.uint8),
+        xi=np.zeros((n_particles, n, 3)),
+    )

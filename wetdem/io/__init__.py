@@ -1,0 +1,1 @@
+"""Files: saved particle states (npz), series and fields (netCDF)."""

@@ -1,0 +1,57 @@
+"""Saved particle states (.npz): the start of other runs (a settled packing) and end-of-run checkpoints.
+
+A state holds, in the user's particle numbering: positions, velocities, angular velocities, radii,
+species (row into ``species_names``), the simulated time, and the contact history (touching pairs with
+their tangential springs, particle-wall contacts with theirs), so a run started from it keeps its
+static friction.
+"""
+import numpy as np
+
+from .atomic import atomic_path
+
+
+def save_state(path, sim):
+    """Write the current state of ``sim`` to ``path`` (atomically)."""
+    parts = sim.particles
+    pairs, xi = sim.contact_pairs()
+    arrays = dict(positions=parts.positions, velocities=parts.velocities,
+                  angular_velocities=parts.angular_velocities, radii=parts.radii, species=parts.species,
+                  species_names=np.array(sim.species_names), time=np.float64(sim.time),
+                  pairs=pairs.astype(np.int64), pair_xi=xi)
+    if sim.walls is not None:
+        order = np.argsort(sim.P.ids)
+        arrays["wall_touch"] = sim.walls.touch[order]
+        arrays["wall_xi"] = sim.walls.xi[order]
+    with atomic_path(path, ".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+
+def load_state(path):
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def restore_history(sim, state):
+    """Put a saved state's touching pairs into the neighbour list (particles still in user order), so
+    the first build carries their springs over; restore particle-wall contacts likewise."""
+    pairs = np.sort(state["pairs"], axis=1)
+    flip = state["pairs"][:, 0] > state["pairs"][:, 1]
+    xi = np.where(flip[:, None], -state["pair_xi"], state["pair_xi"])
+    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    pairs, xi = pairs[order], xi[order]
+    n = len(sim.P.radius)
+    if len(pairs) > len(sim.NL.j):
+        sim._grow(len(pairs))
+    counts = np.bincount(pairs[:, 0], minlength=n) if len(pairs) else np.zeros(n, np.int64)
+    sim.NL.start[0] = 0
+    sim.NL.start[1:] = np.cumsum(counts)
+    m = len(pairs)
+    sim.NL.j[:m] = pairs[:, 1]
+    sim.NL.touch[:m] = 1
+    if sim.friction:
+        sim.NL.xi[:m] = xi
+    if sim.walls is not None and "wall_touch" in state and state["wall_touch"].shape == sim.walls.touch.shape:
+        sim.walls.touch[:] = state["wall_touch"]
+        sim.walls.xi[:] = state["wall_xi"]
+    sim.start_time = float(state["time"])

@@ -1,0 +1,271 @@
+"""Cell list + Verlet half list (i < j) with a skin, contact-history carry-over and locality re-sorting.
+
+The list holds every pair closer than r_i + r_j + reach, reach = largest interaction range + skin. It is
+rebuilt when a particle has moved more than half the skin since the last build, so no pair inside its
+interaction range can be missed in between. Pairs found through a periodic boundary carry the image
+code of j (translation table in :class:`~wetdem.state.Periodic`).
+"""
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from .state import NO_IMAGE
+
+Grid = namedtuple("Grid", [
+    "cell_start",   # (cap + 1,) int64, CSR offsets of the cells
+    "items",        # (N,) int64, particles sorted by cell
+    "cell_of",      # (N,) int64, cell of each particle
+    "order",        # (N,) int64, new → old index of a re-sort
+    "new_of_old",   # (N,) int64, old → new index of a re-sort
+    "shape",        # (3,) int64, cells per axis of the current grid
+    "origin",       # (3,) m, lower corner of the grid
+    "size",         # (3,) m, cell edge per axis
+])
+
+Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3"])
+
+
+def make_grid(n, cell_capacity):
+    return Grid(np.zeros(cell_capacity + 1, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64), np.ones(3, np.int64),
+                np.zeros(3), np.ones(3))
+
+
+def make_scratch(n, n_walls):
+    return Scratch(np.zeros((n, 3)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int32),
+                   np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)))
+
+
+@njit(cache=True)
+def layout_grid(pos, cell_size, periodic, grid):
+    """Choose the cell grid: cells no smaller than ``cell_size``, covering the particles (or the
+    periodic box along periodic axes), at most as many cells as ``grid`` holds (cells are enlarged
+    along open axes when the particles spread out). Returns the number of cells."""
+    n = pos.shape[0]
+    cap = grid.cell_start.shape[0] - 1
+    size = cell_size
+    while True:
+        for a in range(3):
+            wraps = False
+            if periodic is not None:
+                wraps = periodic.mask[a] != 0
+            if wraps:
+                grid.origin[a] = periodic.lower[a]
+                extent = periodic.length[a]
+                nc = max(1, int(extent / cell_size))
+            else:
+                lo = np.inf
+                hi = -np.inf
+                for i in range(n):
+                    lo = min(lo, pos[i, a])
+                    hi = max(hi, pos[i, a])
+                grid.origin[a] = lo
+                extent = max(hi - lo, 0.0)
+                nc = max(1, int(extent / size))
+            grid.shape[a] = nc
+            grid.size[a] = max(extent / nc, cell_size)
+        total = grid.shape[0] * grid.shape[1] * grid.shape[2]
+        if total <= cap:
+            return total
+        size *= 1.2
+
+
+@njit(cache=True)
+def _cell_coord(x, origin, size, nc):
+    c = int((x - origin) / size)
+    if c < 0:
+        return 0
+    if c >= nc:
+        return nc - 1
+    return c
+
+
+@njit(cache=True)
+def bin_particles(pos, grid, n_cells):
+    """Counting sort of the particles into the cells: ``grid.items`` lists them cell by cell."""
+    n = pos.shape[0]
+    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
+    start = grid.cell_start
+    for c in range(n_cells + 1):
+        start[c] = 0
+    for i in range(n):
+        cx = _cell_coord(pos[i, 0], grid.origin[0], grid.size[0], nx)
+        cy = _cell_coord(pos[i, 1], grid.origin[1], grid.size[1], ny)
+        cz = _cell_coord(pos[i, 2], grid.origin[2], grid.size[2], nz)
+        c = (cz * ny + cy) * nx + cx
+        grid.cell_of[i] = c
+        start[c + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    for i in range(n):
+        c = grid.cell_of[i]
+        grid.items[start[c]] = i
+        start[c] += 1
+    for c in range(n_cells, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
+
+
+@njit(cache=True)
+def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
+    """Half Verlet list of all pairs i < j with |x_i − x_j| < r_i + r_j + reach (full 27-cell stencil).
+
+    Returns the number of pairs, or −(needed) when ``partner`` is too small (nothing is lost then:
+    the caller grows the arrays and builds again)."""
+    n = pos.shape[0]
+    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
+    cap = partner.shape[0]
+    count = 0
+    for i in range(n):
+        start[i] = count
+        c = grid.cell_of[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        xi0, xi1, xi2, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+        for oz in range(-1, 2):
+            z = cz + oz
+            sz = 0
+            if z < 0 or z >= nz:
+                if periodic is None:
+                    continue
+                if not periodic.mask[2]:
+                    continue
+                sz = -1 if z < 0 else 1
+                z -= sz * nz
+            for oy in range(-1, 2):
+                y = cy + oy
+                sy = 0
+                if y < 0 or y >= ny:
+                    if periodic is None:
+                        continue
+                    if not periodic.mask[1]:
+                        continue
+                    sy = -1 if y < 0 else 1
+                    y -= sy * ny
+                for ox in range(-1, 2):
+                    x = cx + ox
+                    sx = 0
+                    if x < 0 or x >= nx:
+                        if periodic is None:
+                            continue
+                        if not periodic.mask[0]:
+                            continue
+                        sx = -1 if x < 0 else 1
+                        x -= sx * nx
+                    code = (sx + 1) * 9 + (sy + 1) * 3 + (sz + 1)
+                    d0 = xi0
+                    d1 = xi1
+                    d2 = xi2
+                    if periodic is not None:
+                        if code != NO_IMAGE:
+                            d0 -= periodic.shift[code, 0]
+                            d1 -= periodic.shift[code, 1]
+                            d2 -= periodic.shift[code, 2]
+                    cell = (z * ny + y) * nx + x
+                    for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
+                        j = grid.items[k]
+                        if j <= i:
+                            continue
+                        e0 = d0 - pos[j, 0]
+                        e1 = d1 - pos[j, 1]
+                        e2 = d2 - pos[j, 2]
+                        cut = ri + radius[j] + reach
+                        if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
+                            if count < cap:
+                                partner[count] = j
+                                image[count] = code
+                            count += 1
+    start[n] = count
+    if count > cap:
+        return -count
+    return count
+
+
+@njit(cache=True)
+def carry_history(old, new, n_new, new_of_old, reorder, friction):
+    """Copy the contact history of every touching pair of the old list into the new list.
+
+    Pair indices are mapped through the re-sort (``new_of_old``); a pair whose order flips (i > j)
+    gets its antisymmetric history (the tangential spring ξ) negated. Returns the number of touching
+    pairs that the new list lacks (0 unless the skin logic is broken)."""
+    n = old.start.shape[0] - 1
+    for k in range(n_new):
+        new.touch[k] = 0
+    if friction:
+        for k in range(n_new):
+            new.xi[k, 0] = 0.0
+            new.xi[k, 1] = 0.0
+            new.xi[k, 2] = 0.0
+    lost = 0
+    for i_old in range(n):
+        for k in range(old.start[i_old], old.start[i_old + 1]):
+            if not old.touch[k]:
+                continue
+            i = i_old
+            j = np.int64(old.j[k])
+            if reorder:
+                i = new_of_old[i]
+                j = new_of_old[j]
+            sign = 1.0
+            if i > j:
+                i, j = j, i
+                sign = -1.0
+            found = -1
+            for kk in range(new.start[i], new.start[i + 1]):
+                if new.j[kk] == j:
+                    found = kk
+                    break
+            if found < 0:
+                lost += 1
+                continue
+            new.touch[found] = 1
+            if friction:
+                new.xi[found, 0] = sign * old.xi[k, 0]
+                new.xi[found, 1] = sign * old.xi[k, 1]
+                new.xi[found, 2] = sign * old.xi[k, 2]
+    return lost
+
+
+@njit(cache=True)
+def copy_list(src, dst, n_pairs):
+    n = src.start.shape[0]
+    for i in range(n):
+        dst.start[i] = src.start[i]
+    for k in range(n_pairs):
+        dst.j[k] = src.j[k]
+        dst.image[k] = src.image[k]
+        dst.touch[k] = src.touch[k]
+    for k in range(min(n_pairs, src.xi.shape[0])):
+        dst.xi[k, 0] = src.xi[k, 0]
+        dst.xi[k, 1] = src.xi[k, 1]
+        dst.xi[k, 2] = src.xi[k, 2]
+
+
+@njit(cache=True)
+def permute_rows(a, order, tmp):
+    """a[k] ← a[order[k]] for every row, through the preallocated ``tmp`` (same shape and dtype)."""
+    n = order.shape[0]
+    for k in range(n):
+        tmp[k] = a[order[k]]
+    for k in range(n):
+        a[k] = tmp[k]
+
+
+@njit(cache=True)
+def wrap_periodic(pos, periodic):
+    """Put every centre back into the periodic box (only along periodic axes)."""
+    n = pos.shape[0]
+    for a in range(3):
+        if not periodic.mask[a]:
+            continue
+        lo = periodic.lower[a]
+        length = periodic.length[a]
+        for i in range(n):
+            x = pos[i, a]
+            if x < lo or x >= lo + length:
+                x = lo + (x - lo) % length
+                if x >= lo + length:
+                    x -= length
+                pos[i, a] = x

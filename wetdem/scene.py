@@ -1,0 +1,389 @@
+"""Scene files (TOML or dict) → a validated, fully resolved Scene.
+
+Every key is declared once in ``SCHEMA`` with its type, unit, default and range. Loading fills the
+defaults, applies dotted overrides (``{"liquid.bridge_volume": 2e-11}``, the same as ``--set`` on the
+command line) and refuses unknown keys (with the nearest valid key as a suggestion), wrong types and
+impossible values with a :class:`~wetdem.errors.SceneError` that names the key and the value.
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+from .errors import SceneError
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scene key: ``kind`` is float, int, bool, str, choice, vec3, floats, vec3s, strs or path."""
+
+    kind: str
+    unit: str = ""
+    doc: str = ""
+    default: object = None
+    low: float | None = None          # inclusive lower bound
+    high: float | None = None         # inclusive upper bound
+    positive: bool = False            # strictly > 0
+    choices: tuple = ()
+    auto: bool = False                # the string "auto" is accepted
+    required: bool = False
+
+
+@dataclass(frozen=True)
+class Table:
+    keys: dict
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class TableList:
+    """A TOML array of tables (``[[species]]``, ``[[walls]]``)."""
+
+    table: Table
+    doc: str = ""
+
+
+MATERIAL = Table({
+    "name": Key("str", doc="species name, used by particles.species and wall species", default="default"),
+    "density": Key("float", "kg/m^3", "particle density", 2000.0, positive=True),
+    "stiffness_normal": Key("float", "N/m", "normal spring constant k_n", 110.0, positive=True),
+    "stiffness_tangential": Key("float", "N/m", "tangential spring constant k_t", 12.0, low=0.0),
+    "damping_normal": Key("float", "kg/s", "normal viscous damping gamma_n", 0.002, low=0.0),
+    "damping_tangential": Key("float", "kg/s", "tangential viscous damping gamma_t", 0.0005, low=0.0),
+    "friction": Key("float", "1", "Coulomb friction coefficient mu", 0.5, low=0.0),
+}, "one material (species); pair values are the mean of the two species' values")
+
+REGION = Table({
+    "kind": Key("choice", doc="region shape", default="box", choices=("box", "annulus")),
+    "lower": Key("vec3", "m", "box: lower corner"),
+    "upper": Key("vec3", "m", "box: upper corner"),
+    "center": Key("vec3", "m", "annulus: centre of its bottom face", [0.0, 0.0, 0.0]),
+    "radius_inner": Key("float", "m", "annulus: inner radius", 0.0, low=0.0),
+    "radius_outer": Key("float", "m", "annulus: outer radius", positive=True),
+    "height": Key("float", "m", "annulus: height", positive=True),
+})
+
+WALL = Table({
+    "type": Key("choice", doc="wall primitive", choices=("plane", "cylinder"), required=True),
+    "point": Key("vec3", "m", "a point of the plane / of the cylinder axis", [0.0, 0.0, 0.0]),
+    "normal": Key("vec3", "1", "plane: normal pointing into the granular side", [0.0, 0.0, 1.0]),
+    "axis": Key("vec3", "1", "cylinder: axis direction", [0.0, 0.0, 1.0]),
+    "radius": Key("float", "m", "cylinder radius", positive=True),
+    "inside": Key("bool", doc="cylinder: particles are inside it (true) or outside (false)", default=True),
+    "velocity": Key("vec3", "m/s", "translational wall velocity", [0.0, 0.0, 0.0]),
+    "angular_velocity": Key("float", "rad/s",
+                            "spin about the plane normal / cylinder axis through point", 0.0),
+    "species": Key("str", doc="wall material (a species name); default: the first species", default=""),
+})
+
+SCHEMA = Table({
+    "simulation": Table({
+        "duration": Key("float", "s", "simulated time of sim.run()", 0.05, positive=True),
+        "dt": Key("float", "s", "time step; auto = t_c/steps_per_contact", "auto", positive=True, auto=True),
+        "steps_per_contact": Key("float", "1", "auto dt = t_c / this", 50.0, low=5.0),
+        "gravity": Key("vec3", "m/s^2", "gravitational acceleration", [0.0, 0.0, -9.81]),
+        "output_interval": Key("float", "s", "interval of series.nc rows", 1e-3, positive=True),
+        "seed": Key("int", "1", "random seed (generation, jitter)", 1, low=0),
+        "threads": Key("int", "1", "numba threads; 0 = all cores", 0, low=0),
+        "skin": Key("float", "m", "Verlet skin; auto = 0.1 mean diameter", "auto", positive=True, auto=True),
+        "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0),
+        "progress": Key("bool", doc="show a progress bar on stderr", default=True),
+    }),
+    "contact": Table({
+        "normal": Key("choice", doc="normal contact law", default="linear", choices=("linear", "none")),
+        "tangential": Key("choice", doc="tangential law; auto = coulomb unless every friction is 0",
+                          default="auto", choices=("auto", "coulomb", "none")),
+        "normal_tension": Key("bool", doc="the viscous normal force may pull (false: f_n clipped at 0)",
+                              default=True),
+    }),
+    "material": MATERIAL,
+    "species": TableList(MATERIAL, "several materials; replaces [material]"),
+    "particles": Table({
+        "positions": Key("vec3s", "m", "explicit particle centres"),
+        "radii": Key("floats", "m", "explicit radii (one per position)"),
+        "velocities": Key("vec3s", "m/s", "initial velocities (default 0)"),
+        "angular_velocities": Key("vec3s", "rad/s", "initial angular velocities (default 0)"),
+        "species": Key("strs", doc="species name per particle (or one name for all)"),
+        "count": Key("int", "1", "number of generated particles", low=1),
+        "radius_min": Key("float", "m", "generated radii: lower bound", positive=True),
+        "radius_max": Key("float", "m", "generated radii: upper bound", positive=True),
+        "region": REGION,
+        "settle": Key("bool", doc="let generated particles settle before the run", default=False),
+        "settle_kinetic_energy": Key("float", "J", "settled when the mean kinetic energy per particle "
+                                     "falls below this; auto = 1e-6 m g d", "auto", positive=True, auto=True),
+        "settle_max_time": Key("float", "s", "give up settling after this simulated time", 2.0, positive=True),
+        "start": Key("path", doc="start from a saved state (.npz written by a run or by settling)"),
+    }),
+    "geometry": Table({
+        "kind": Key("choice", doc="domain", default="none", choices=("none", "box")),
+        "lower": Key("vec3", "m", "box lower corner"),
+        "upper": Key("vec3", "m", "box upper corner"),
+        "periodic": Key("bools3", doc="periodic along x, y, z", default=[False, False, False]),
+        "wall_species": Key("str", doc="material of the box walls; default: the first species", default=""),
+    }),
+    "walls": TableList(WALL, "extra analytic walls"),
+    "output": Table({
+        "checkpoint": Key("bool", doc="write checkpoint.npz at the end of wetdem run", default=True),
+    }),
+})
+
+
+def _suggest(name, valid):
+    close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.5)
+    return f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(sorted(valid))}"
+
+
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_float(path, spec, v):
+    if not _is_number(v):
+        raise SceneError(path, f"must be a number [{spec.unit}]", v)
+    v = float(v)
+    if not math.isfinite(v):
+        raise SceneError(path, "must be finite", v)
+    if spec.positive and v <= 0:
+        raise SceneError(path, f"must be > 0 [{spec.unit}]", v)
+    if spec.low is not None and v < spec.low:
+        raise SceneError(path, f"must be >= {spec.low} [{spec.unit}]", v)
+    if spec.high is not None and v > spec.high:
+        raise SceneError(path, f"must be <= {spec.high} [{spec.unit}]", v)
+    return v
+
+
+def _check_vec3(path, spec, v):
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise SceneError(path, f"must be a list of 3 numbers [{spec.unit}]", v)
+    return [_check_float(f"{path}[{i}]", Key("float", spec.unit), x) for i, x in enumerate(v)]
+
+
+def _check_value(path, spec, v):
+    kind = spec.kind
+    if spec.auto and v == "auto":
+        return v
+    if kind == "float":
+        return _check_float(path, spec, v)
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise SceneError(path, "must be an integer", v)
+        if spec.low is not None and v < spec.low:
+            raise SceneError(path, f"must be >= {int(spec.low)}", v)
+        return v
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise SceneError(path, "must be true or false", v)
+        return v
+    if kind in ("str", "path"):
+        if not isinstance(v, str):
+            raise SceneError(path, "must be a string", v)
+        return v
+    if kind == "choice":
+        if v not in spec.choices:
+            raise SceneError(path, f"must be one of {', '.join(repr(c) for c in spec.choices)}", v)
+        return v
+    if kind == "vec3":
+        return _check_vec3(path, spec, v)
+    if kind == "bools3":
+        if not isinstance(v, (list, tuple)) or len(v) != 3 or not all(isinstance(b, bool) for b in v):
+            raise SceneError(path, "must be a list of 3 booleans", v)
+        return list(v)
+    if kind == "floats":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise SceneError(path, f"must be a non-empty list of numbers [{spec.unit}]", v)
+        return [_check_float(f"{path}[{i}]", Key("float", spec.unit, positive=spec.positive), x)
+                for i, x in enumerate(v)]
+    if kind == "vec3s":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise SceneError(path, f"must be a non-empty list of [x, y, z] [{spec.unit}]", v)
+        return [_check_vec3(f"{path}[{i}]", spec, x) for i, x in enumerate(v)]
+    if kind == "strs":
+        if isinstance(v, str):
+            return v
+        if not isinstance(v, (list, tuple)) or not all(isinstance(s, str) for s in v):
+            raise SceneError(path, "must be a name or a list of names", v)
+        return list(v)
+    raise AssertionError(kind)
+
+
+def _resolve_table(path, table, data):
+    if not isinstance(data, dict):
+        raise SceneError(path or "scene", "must be a table", data)
+    out = {}
+    for name, v in data.items():
+        sub = f"{path}.{name}" if path else name
+        if name not in table.keys:
+            raise SceneError(sub, "unknown key" + _suggest(name, table.keys))
+        spec = table.keys[name]
+        if isinstance(spec, Table):
+            out[name] = _resolve_table(sub, spec, v)
+        elif isinstance(spec, TableList):
+            if not isinstance(v, list):
+                raise SceneError(sub, "must be a list of tables", v)
+            out[name] = [_resolve_table(f"{sub}[{i}]", spec.table, t) for i, t in enumerate(v)]
+        else:
+            out[name] = _check_value(sub, spec, v)
+    for name, spec in table.keys.items():
+        if name in out:
+            continue
+        sub = f"{path}.{name}" if path else name
+        if isinstance(spec, Table):
+            out[name] = _resolve_table(sub, spec, {})
+        elif isinstance(spec, TableList):
+            out[name] = []
+        elif spec.required:
+            raise SceneError(sub, "is required")
+        else:
+            out[name] = copy.deepcopy(spec.default)
+    return out
+
+
+def parse_override_value(text):
+    """A ``--set`` value: a TOML literal (number, bool, list, quoted string) or else a bare string."""
+    if not isinstance(text, str):
+        return text
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _apply_override(data, dotted, value):
+    parts = dotted.split(".")
+    node, table, path = data, SCHEMA, ""
+    for part in parts[:-1]:
+        path = f"{path}.{part}" if path else part
+        spec = table.keys.get(part)
+        if not isinstance(spec, Table):
+            valid = [k for k, s in table.keys.items() if isinstance(s, Table)]
+            raise SceneError(path, "is not a table of the scene" + _suggest(part, valid))
+        table = spec
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise SceneError(path, "must be a table", node)
+    node[parts[-1]] = parse_override_value(value)
+
+
+@dataclass
+class Scene:
+    """A validated scene: ``data`` holds every key with its default filled in (SI units)."""
+
+    data: dict
+    source: str | None = None
+    base_dir: str = "."
+    overrides: dict = field(default_factory=dict)
+
+    def __getitem__(self, name):
+        return self.data[name]
+
+    @property
+    def species(self):
+        """The list of species tables ([[species]] if given, else the single [material])."""
+        return self.data["species"] or [self.data["material"]]
+
+    def to_toml(self):
+        """The resolved scene as TOML text (written next to every run's outputs)."""
+        from .tomlwrite import dumps
+        return dumps(self.data)
+
+
+def _check_consistency(d, base_dir):
+    sim, parts, geo = d["simulation"], d["particles"], d["geometry"]
+    if isinstance(sim["dt"], float) and sim["dt"] >= sim["duration"] * 1e6:
+        raise SceneError("simulation.dt", "is absurdly large compared with the duration", sim["dt"])
+    names = [s["name"] for s in (d["species"] or [d["material"]])]
+    if len(set(names)) != len(names):
+        raise SceneError("species", "names must be unique", names)
+    explicit = parts["positions"] is not None
+    generated = parts["count"] is not None
+    started = parts["start"] is not None
+    if sum((explicit, generated, started)) != 1:
+        raise SceneError("particles", "give exactly one of positions (with radii), count (with radius_min, "
+                         "radius_max) or start")
+    if explicit:
+        n = len(parts["positions"])
+        if parts["radii"] is None:
+            raise SceneError("particles.radii", "is required with particles.positions")
+        for key in ("radii", "velocities", "angular_velocities"):
+            if parts[key] is not None and len(parts[key]) != n:
+                raise SceneError(f"particles.{key}", f"must have one entry per position ({n})",
+                                 f"{len(parts[key])} entries")
+        for i, r in enumerate(parts["radii"]):
+            if r <= 0:
+                raise SceneError(f"particles.radii[{i}]", "must be > 0 [m]", r)
+    if generated:
+        for key in ("radius_min", "radius_max"):
+            if parts[key] is None:
+                raise SceneError(f"particles.{key}", "is required with particles.count")
+        if parts["radius_min"] > parts["radius_max"]:
+            raise SceneError("particles.radius_min", f"must not exceed radius_max ({parts['radius_max']})",
+                             parts["radius_min"])
+        reg = parts["region"]
+        if reg["kind"] == "annulus":
+            if reg["radius_outer"] is None or reg["height"] is None:
+                raise SceneError("particles.region", "an annulus needs radius_outer and height")
+            if reg["radius_inner"] >= reg["radius_outer"]:
+                raise SceneError("particles.region.radius_inner", "must be < radius_outer", reg["radius_inner"])
+    if started:
+        path = os.path.join(base_dir, parts["start"])
+        if not os.path.isfile(path):
+            raise SceneError("particles.start", "file not found", parts["start"])
+    spec = parts["species"]
+    if spec is not None:
+        for s in ([spec] if isinstance(spec, str) else spec):
+            if s not in names:
+                raise SceneError("particles.species", f"unknown species; known: {', '.join(names)}", s)
+        if explicit and not isinstance(spec, str) and len(spec) != len(parts["positions"]):
+            raise SceneError("particles.species", "must be one name or one per position", len(spec))
+    if geo["kind"] == "box":
+        for key in ("lower", "upper"):
+            if geo[key] is None:
+                raise SceneError(f"geometry.{key}", "is required for a box")
+        for a in range(3):
+            if geo["upper"][a] <= geo["lower"][a]:
+                raise SceneError(f"geometry.upper[{a}]", f"must exceed lower[{a}] = {geo['lower'][a]}",
+                                 geo["upper"][a])
+    elif any(geo["periodic"]):
+        raise SceneError("geometry.periodic", "needs geometry.kind = 'box'", geo["periodic"])
+    for key in ("wall_species",):
+        if geo[key] and geo[key] not in names:
+            raise SceneError(f"geometry.{key}", f"unknown species; known: {', '.join(names)}", geo[key])
+    for i, w in enumerate(d["walls"]):
+        if w["species"] and w["species"] not in names:
+            raise SceneError(f"walls[{i}].species", f"unknown species; known: {', '.join(names)}", w["species"])
+        if w["type"] == "cylinder" and w["radius"] is None:
+            raise SceneError(f"walls[{i}].radius", "is required for a cylinder")
+        vec = w["normal"] if w["type"] == "plane" else w["axis"]
+        if sum(x * x for x in vec) == 0.0:
+            raise SceneError(f"walls[{i}].{'normal' if w['type'] == 'plane' else 'axis'}",
+                             "must not be the zero vector", vec)
+
+
+def load_scene(source, overrides=None):
+    """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys."""
+    if isinstance(source, Scene):
+        source = source.data
+    if isinstance(source, (str, os.PathLike)):
+        path = os.fspath(source)
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise SceneError("scene", "file not found", path) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise SceneError("scene", f"is not valid TOML: {exc}", path) from None
+        base_dir, name = os.path.dirname(os.path.abspath(path)), path
+    elif isinstance(source, dict):
+        data, base_dir, name = copy.deepcopy(source), ".", None
+    else:
+        raise SceneError("scene", "must be a TOML path or a dict", type(source).__name__)
+    overrides = dict(overrides or {})
+    for dotted, value in overrides.items():
+        _apply_override(data, dotted, value)
+    resolved = _resolve_table("", SCHEMA, data)
+    _check_consistency(resolved, base_dir)
+    return Scene(resolved, name, base_dir, overrides)

@@ -1,0 +1,362 @@
+"""Simulation: holds the state arrays, runs compiled chunks of steps, calls observers between chunks."""
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numba
+import numpy as np
+
+from . import engine
+from .errors import SceneError, SimulationError
+from .generate import generate
+from .geometry.walls import make_walls, wall_tables
+from .neighbors import make_grid, make_scratch
+from .scene import Scene, load_scene
+from .species import pair_tables, shortest_contact_time
+from .state import Forces, Particles, Periodic, empty_neighbor_list, image_shift_table
+
+
+class ParticleView:
+    """The particles in the user's numbering (copies; assigning a whole array writes it back)."""
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    def _user(self, stored):
+        out = np.empty_like(stored)
+        out[self._sim.P.ids] = stored
+        return out
+
+    def _store(self, name, values):
+        arr = getattr(self._sim.P, name)
+        values = np.asarray(values, float)
+        if values.shape != arr.shape:
+            raise ValueError(f"{name}: expected shape {arr.shape}, got {values.shape}")
+        arr[:] = values[self._sim.P.ids]
+
+    def __len__(self):
+        return self._sim.P.pos.shape[0]
+
+    @property
+    def positions(self):
+        return self._user(self._sim.P.pos)
+
+    @positions.setter
+    def positions(self, values):
+        self._store("pos", values)
+        self._sim._prime()
+
+    @property
+    def velocities(self):
+        return self._user(self._sim.P.vel)
+
+    @velocities.setter
+    def velocities(self, values):
+        self._store("vel", values)
+
+    @property
+    def angular_velocities(self):
+        return self._user(self._sim.P.omega)
+
+    @angular_velocities.setter
+    def angular_velocities(self, values):
+        self._store("omega", values)
+
+    @property
+    def radii(self):
+        return self._user(self._sim.P.radius)
+
+    @property
+    def masses(self):
+        return self._user(1.0 / self._sim.P.inv_mass)
+
+    @property
+    def species(self):
+        return self._user(self._sim.P.species)
+
+    @property
+    def forces(self):
+        return self._user(self._sim.F.force.sum(axis=0))
+
+    @property
+    def torques(self):
+        return self._user(self._sim.F.torque.sum(axis=0))
+
+    @property
+    def film_volumes(self):
+        return np.zeros(len(self))
+
+
+def _initial_particles(scene, species_index):
+    """Centres, radii, velocities, angular velocities and species rows from the scene's [particles]."""
+    from .io.state_file import load_state
+    parts = scene["particles"]
+    history = None
+    if parts["start"] is not None:
+        import os
+        history = load_state(os.path.join(scene.base_dir, parts["start"]))
+        pos, radii = history["positions"], history["radii"]
+        vel, omega = history["velocities"], history["angular_velocities"]
+        names = [str(s) for s in history["species_names"]]
+        for name in names:
+            if name not in species_index:
+                raise SceneError("particles.start", f"the saved state uses species '{name}' that this scene "
+                                 "does not define", parts["start"])
+        spc = np.array([species_index[names[k]] for k in history["species"]], np.int32)
+        return pos, radii, vel, omega, spc, history
+    if parts["positions"] is not None:
+        pos = np.array(parts["positions"], float)
+        radii = np.array(parts["radii"], float)
+    else:
+        pos, radii = generate(parts, scene["geometry"], scene["simulation"]["seed"])
+    n = len(radii)
+    vel = np.array(parts["velocities"], float) if parts["velocities"] is not None else np.zeros((n, 3))
+    omega = (np.array(parts["angular_velocities"], float) if parts["angular_velocities"] is not None
+             else np.zeros((n, 3)))
+    names = parts["species"]
+    first = scene.species[0]["name"]
+    if names is None or isinstance(names, str):
+        spc = np.full(n, species_index[names or first], np.int32)
+    else:
+        spc = np.array([species_index[s] for s in names], np.int32)
+    return pos, radii, vel, omega, spc, history
+
+
+class Simulation:
+    """A DEM run of one scene. ``sim.run(duration)`` advances it; ``sim.particles`` shows the state."""
+
+    def __init__(self, scene, threads=None):
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        sim_t = self.scene["simulation"]
+        threads = threads if threads is not None else sim_t["threads"]
+        if threads:
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        self.threads = numba.get_num_threads()
+        self.species_names = [s["name"] for s in self.scene.species]
+        species_index = {name: k for k, name in enumerate(self.species_names)}
+        self.tables = pair_tables(self.scene.species)
+        pos, radii, vel, omega, spc, history = _initial_particles(self.scene, species_index)
+        density = np.array([s["density"] for s in self.scene.species])[spc]
+        mass = density * 4.0 / 3.0 * math.pi * radii ** 3
+        n = len(radii)
+        self.P = Particles(pos=np.ascontiguousarray(pos), vel=np.ascontiguousarray(vel),
+                           omega=np.ascontiguousarray(omega), radius=radii.copy(), inv_mass=1.0 / mass,
+                           inv_inertia=1.0 / (0.4 * mass * radii ** 2), species=spc,
+                           ids=np.arange(n, dtype=np.int64), pos_at_build=pos.copy())
+        self.wall_list = wall_tables(self.scene)
+        self.walls = make_walls(self.wall_list, species_index, n) if self.wall_list else None
+        self.periodic = self._periodic()
+        self.contact_time = shortest_contact_time(self.tables, spc, mass)
+        dt = sim_t["dt"]
+        self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
+        if self.dt > self.contact_time / 5.0:
+            raise SceneError("simulation.dt", f"must be below t_c/5 = {self.contact_time / 5:.3g} s for a stable "
+                             "contact integration", self.dt)
+        self.friction = self._friction_on()
+        skin = sim_t["skin"]
+        self.skin = 0.2 * float(np.mean(radii)) if skin == "auto" else skin
+        self.interaction_range = 0.0
+        reach = self.skin + self.interaction_range
+        cell = 2.0 * radii.max() + reach
+        self._check_periodic_box(cell)
+        g = sim_t["gravity"]
+        self.params = np.zeros(engine.N_PARAMS)
+        self.params[[engine.DT, engine.GX, engine.GY, engine.GZ]] = [self.dt, g[0], g[1], g[2]]
+        self.params[engine.SKIN] = self.skin
+        self.params[engine.REACH] = reach
+        self.params[engine.CELL] = cell
+        self.params[engine.TENSION] = float(self.scene["contact"]["normal_tension"])
+        self.params[engine.FRICTION] = float(self.friction)
+        self.params[engine.ROTATE] = float(self.friction)
+        self.params[engine.SORT_INTERVAL] = sim_t["sort_interval"]
+        self.counters = np.zeros(engine.N_COUNTERS, np.int64)
+        chunks = self.threads
+        self.F = Forces(np.zeros((chunks, n, 3)), np.zeros((chunks, n, 3)), np.zeros(chunks + 1, np.int64))
+        self.F.bounds[-1] = n
+        self.max_disp2 = np.zeros(chunks)
+        self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
+        self.scratch = make_scratch(n, len(self.wall_list))
+        capacity = 8 * n + 64
+        self.NL = empty_neighbor_list(n, capacity, self.friction)
+        self.NS = empty_neighbor_list(n, capacity, self.friction)
+        self.step_count = 0
+        self.start_time = 0.0
+        if history is not None:
+            self._restore_history(history)
+        self._prime()
+        if self.scene["particles"]["settle"]:
+            self.settle()
+
+    # ---- set-up helpers -------------------------------------------------------------------------
+    def _friction_on(self):
+        choice = self.scene["contact"]["tangential"]
+        if choice == "none":
+            return False
+        if choice == "coulomb":
+            return True
+        return bool(np.any(self.tables.mu > 0.0))
+
+    def _periodic(self):
+        geo = self.scene["geometry"]
+        if geo["kind"] != "box" or not any(geo["periodic"]):
+            return None
+        lower = np.array(geo["lower"], float)
+        length = np.array(geo["upper"], float) - lower
+        return Periodic(lower, length, np.array(geo["periodic"], np.uint8), image_shift_table(length))
+
+    def _check_periodic_box(self, cell):
+        if self.periodic is None:
+            return
+        for a in range(3):
+            if self.periodic.mask[a] and self.periodic.length[a] < 3.0 * cell:
+                raise SceneError(f"geometry.upper[{a}]", f"a periodic box edge must be at least 3 neighbour cells "
+                                 f"({3 * cell:.3g} m)", float(self.periodic.lower[a] + self.periodic.length[a]))
+
+    def _periodic_cells(self, cell):
+        if self.periodic is None:
+            return 0
+        return int(np.prod([self.periodic.length[a] / cell if self.periodic.mask[a] else 1 for a in range(3)]))
+
+    def _restore_history(self, history):
+        """Touching pairs and wall contacts of a saved state go back into the list at the first build."""
+        from .io.state_file import restore_history
+        restore_history(self, history)
+
+    def _grow(self, needed):
+        capacity = int(needed * 1.3) + 64
+        for name in ("NL", "NS"):
+            old = getattr(self, name)
+            new = empty_neighbor_list(len(old.start) - 1, capacity, self.friction)
+            m = min(len(old.j), capacity)
+            new.start[:] = old.start
+            new.j[:m], new.image[:m], new.touch[:m] = old.j[:m], old.image[:m], old.touch[:m]
+            if self.friction:
+                new.xi[:m] = old.xi[:m]
+            setattr(self, name, new)
+
+    def _check_status(self, status):
+        if status == engine.GROW_PAIRS:
+            self._grow(self.counters[engine.NEEDED_PAIRS])
+            return True
+        if status == engine.LOST_CONTACT:
+            raise SimulationError(f"{self.counters[engine.LOST]} touching pairs were missing after a neighbour "
+                                  "rebuild (skin too small for this motion?)")
+        return False
+
+    def _prime(self):
+        while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
+                                              self.tables, self.params, self.counters, self.walls,
+                                              self.periodic)):
+            pass
+
+    # ---- running ---------------------------------------------------------------------------------
+    @property
+    def time(self):
+        """Simulated time [s]."""
+        return self.start_time + self.step_count * self.dt
+
+    @property
+    def particles(self):
+        return ParticleView(self)
+
+    def advance(self, n_steps):
+        """Advance exactly ``n_steps`` steps in one compiled call (grows the list if it must)."""
+        pending = False
+        while n_steps > 0:
+            done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
+                                            self.scratch, self.tables, self.params, self.counters,
+                                            self.max_disp2, self.walls, self.periodic)
+            self.step_count += done
+            n_steps -= done
+            pending = self._check_status(status)
+            if not pending and status != engine.OK:
+                break
+        self._check_finite()
+
+    def _check_finite(self):
+        if not np.isfinite(self.P.pos).all() or not np.isfinite(self.P.vel).all():
+            raise SimulationError(f"non-finite positions or velocities at t = {self.time:.6g} s "
+                                  f"(dt = {self.dt:.3g} s too large?)")
+
+    def run(self, duration=None, observers=(), progress=None):
+        """Run for ``duration`` seconds (default: the scene's simulation.duration); each observer is
+        called as ``observer(sim)`` after every chunk of steps and at the end."""
+        from .progress import Progress
+        duration = self.scene["simulation"]["duration"] if duration is None else duration
+        total_steps = int(round(duration / self.dt))
+        show = self.scene["simulation"]["progress"] if progress is None else progress
+        bar = Progress(total_steps, self.dt, len(self.particles), enabled=show)
+        out_every = max(1, int(round(self.scene["simulation"]["output_interval"] / self.dt)))
+        chunk, done = min(out_every, 50), 0
+        for obs in observers:
+            obs(self)
+        while done < total_steps:
+            n = min(chunk, total_steps - done, out_every - self.step_count % out_every)
+            t0 = _time.perf_counter()
+            self.advance(n)
+            elapsed = _time.perf_counter() - t0
+            done += n
+            if elapsed < 0.1:
+                chunk = min(chunk * 2, 1_000_000)
+            elif elapsed > 0.5 and chunk > 1:
+                chunk = max(1, chunk // 2)
+            if self.step_count % out_every == 0 or done == total_steps:
+                for obs in observers:
+                    obs(self)
+            bar.update(done)
+        bar.close()
+
+    def settle(self):
+        """Run until the mean kinetic energy per particle falls below particles.settle_kinetic_energy
+        (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed."""
+        parts = self.scene["particles"]
+        threshold = parts["settle_kinetic_energy"]
+        if threshold == "auto":
+            g = np.linalg.norm(self.scene["simulation"]["gravity"]) or 9.81
+            m = np.mean(1.0 / self.P.inv_mass)
+            threshold = 1e-6 * m * g * 2.0 * np.mean(self.P.radius)
+        t_end = self.time + parts["settle_max_time"]
+        check = max(1, int(round(1e-3 / self.dt)))
+        while self.time < t_end:
+            self.advance(check)
+            if self.kinetic_energy() / len(self.particles) < threshold and self.time > 20 * self.contact_time:
+                break
+        self.settled_kinetic_energy = self.kinetic_energy()
+        self.step_count_settled = self.step_count
+
+    # ---- observables -----------------------------------------------------------------------------
+    def kinetic_energy(self):
+        """Translational plus rotational kinetic energy of the moving particles [J]."""
+        moving = self.P.inv_mass > 0
+        m = 1.0 / self.P.inv_mass[moving]
+        inertia = 1.0 / self.P.inv_inertia[moving]
+        return float(0.5 * np.sum(m * np.sum(self.P.vel[moving] ** 2, axis=1))
+                     + 0.5 * np.sum(inertia * np.sum(self.P.omega[moving] ** 2, axis=1)))
+
+    def n_contacts(self):
+        """Touching particle-particle pairs (particle-wall contacts not included)."""
+        n_pairs = self.NL.start[-1]
+        return int(self.NL.touch[:n_pairs].sum())
+
+    def n_wall_contacts(self):
+        return 0 if self.walls is None else int(self.walls.touch.sum())
+
+    def liquid_balance(self):
+        """Liquid in films, in bridges and in total [m³] (a dry scene holds none)."""
+        return {"film": 0.0, "bridge": 0.0, "total": 0.0}
+
+    def contact_pairs(self):
+        """(M, 2) user indices of the touching pairs and their tangential springs (M, 3) [m]."""
+        n_pairs = self.NL.start[-1]
+        i = np.repeat(np.arange(len(self.NL.start) - 1), np.diff(self.NL.start))
+        touch = self.NL.touch[:n_pairs] == 1
+        pairs = np.stack([self.P.ids[i[touch]], self.P.ids[self.NL.j[:n_pairs][touch]]], axis=1)
+        xi = self.NL.xi[:n_pairs][touch] if self.friction else np.zeros((len(pairs), 3))
+        return pairs, xi
+
+    def neighbor_pairs(self):
+        """(M, 2) user indices of every pair in the Verlet list."""
+        n_pairs = self.NL.start[-1]
+        i = np.repeat(np.arange(len(self.NL.start) - 1), np.diff(self.NL.start))
+        return np.stack([self.P.ids[i], self.P.ids[self.NL.j[:n_pairs]]], axis=1)

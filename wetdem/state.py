@@ -1,0 +1,80 @@
+"""Plain-array state (structure of arrays, float64), grouped in named tuples that numba kernels take.
+
+Particles are stored in a locality order that changes at neighbour rebuilds; ``ids`` maps the stored
+order back to the user's particle numbering (``sim.particles`` always shows the user's order).
+"""
+from collections import namedtuple
+
+import numpy as np
+
+Particles = namedtuple("Particles", [
+    "pos",            # (N, 3) m, centres
+    "vel",            # (N, 3) m/s
+    "omega",          # (N, 3) rad/s, angular velocity
+    "radius",         # (N,) m
+    "inv_mass",       # (N,) 1/kg; 0 for a particle that moves with a prescribed velocity
+    "inv_inertia",    # (N,) 1/(kg m^2), solid sphere I = 2/5 m r^2
+    "species",        # (N,) int32, row of the pair tables
+    "ids",            # (N,) int64, user index of each stored particle
+    "pos_at_build",   # (N, 3) m, centres at the last neighbour build (unwrapped)
+])
+
+Forces = namedtuple("Forces", [
+    "force",          # (C, N, 3) N, one buffer per thread chunk; a particle's force is the sum over C
+    "torque",         # (C, N, 3) N m
+    "bounds",         # (C + 1,) int64, particle index range of each chunk
+])
+
+NeighborList = namedtuple("NeighborList", [
+    "start",          # (N + 1,) int64, CSR offsets into the pair arrays (half list, i < j)
+    "j",              # (cap,) int32, partner of each pair
+    "image",          # (cap,) int8, periodic image code of j as seen from i (13 = no shift)
+    "touch",          # (cap,) uint8, 1 while the pair is in mechanical contact
+    "xi",             # (cap, 3) m, tangential spring (contact history); (0, 3) without friction
+])
+
+Walls = namedtuple("Walls", [
+    "kind",           # (W,) int32: 0 plane, 1 cylinder
+    "point",          # (W, 3) m, a point of the plane / of the axis (moves with the wall velocity)
+    "direction",      # (W, 3) unit normal (plane, into the granular side) or axis (cylinder)
+    "radius",         # (W,) m, cylinder radius
+    "inside",         # (W,) int8, 1: particles inside the cylinder
+    "velocity",       # (W, 3) m/s
+    "spin",           # (W,) rad/s about direction through point
+    "species",        # (W,) int32
+    "touch",          # (N, W) uint8, particle-wall contact flags (history, in particle order)
+    "xi",             # (N, W, 3) m, particle-wall tangential springs
+])
+
+Periodic = namedtuple("Periodic", [
+    "lower",          # (3,) m, box lower corner
+    "length",         # (3,) m, box edge lengths
+    "mask",           # (3,) uint8, 1 for a periodic axis
+    "shift",          # (27, 3) m, translation of each image code (sx+1)*9 + (sy+1)*3 + (sz+1)
+])
+
+PairTables = namedtuple("PairTables", [
+    "kn", "kt", "gn", "gt", "mu",   # (S, S) N/m, N/m, kg/s, kg/s, 1
+])
+
+NO_IMAGE = 13
+
+
+def image_shift_table(length):
+    """Translation vector of each of the 27 image codes for a box of edge lengths ``length``."""
+    shift = np.zeros((27, 3))
+    for sx in (-1, 0, 1):
+        for sy in (-1, 0, 1):
+            for sz in (-1, 0, 1):
+                shift[(sx + 1) * 9 + (sy + 1) * 3 + (sz + 1)] = (sx * length[0], sy * length[1], sz * length[2])
+    return shift
+
+
+def empty_neighbor_list(n, capacity, friction):
+    return NeighborList(
+        start=np.zeros(n + 1, np.int64),
+        j=np.zeros(capacity, np.int32),
+        image=np.full(capacity, NO_IMAGE, np.int8),
+        touch=np.zeros(capacity, np.uint8),
+        xi=np.zeros((capacity if friction else 0, 3)),
+    )
