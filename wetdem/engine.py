@@ -14,7 +14,7 @@ from numba import njit, prange
 
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
-from .geometry.walls import move_walls, wall_distance, wall_surface_velocity
+from .geometry.walls import mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .neighbors import (bin_particles, build_pairs, carry_history, copy_list, layout_grid, permute_rows,
                         wrap_periodic)
 from .state import NO_IMAGE
@@ -32,55 +32,68 @@ LOST_CONTACT = 2
 
 
 @njit(cache=True)
-def _pair_forces(i, P, NL, T, f, tq, dt, tension, friction, periodic):
-    """Contact forces of particle i with its half-list partners j > i (written to i and j)."""
-    x0, x1, x2 = P.pos[i, 0], P.pos[i, 1], P.pos[i, 2]
-    ri = P.radius[i]
-    vi0, vi1, vi2 = P.vel[i, 0], P.vel[i, 1], P.vel[i, 2]
-    wi0, wi1, wi2 = P.omega[i, 0], P.omega[i, 1], P.omega[i, 2]
-    si = P.species[i]
-    for k in range(NL.start[i], NL.start[i + 1]):
-        j = NL.j[k]
-        d0 = x0 - P.pos[j, 0]
-        d1 = x1 - P.pos[j, 1]
-        d2 = x2 - P.pos[j, 2]
-        if periodic is not None:
-            code = NL.image[k]
+def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
+                tension, friction, shift):
+    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
+
+    Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
+    tuple, which would cost an atomic operation per access."""
+    kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
+    for i in range(i0, i1):
+        _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
+                     gt_t, mu_t, f, tq, dt, tension, friction, shift)
+
+
+@njit(cache=True, inline="always")
+def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
+                 gt_t, mu_t, f, tq, dt, tension, friction, shift):
+    x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+    ri = radius[i]
+    vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
+    wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
+    si = species[i]
+    for k in range(start[i], start[i + 1]):
+        j = partner[k]
+        d0 = x0 - pos[j, 0]
+        d1 = x1 - pos[j, 1]
+        d2 = x2 - pos[j, 2]
+        if shift is not None:
+            code = image[k]
             if code != NO_IMAGE:
-                d0 -= periodic.shift[code, 0]
-                d1 -= periodic.shift[code, 1]
-                d2 -= periodic.shift[code, 2]
+                d0 -= shift[code, 0]
+                d1 -= shift[code, 1]
+                d2 -= shift[code, 2]
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
-        rsum = ri + P.radius[j]
+        rsum = ri + radius[j]
         if dist2 >= rsum * rsum:
-            if NL.touch[k]:
-                NL.touch[k] = 0
+            if touch[k]:
+                touch[k] = 0
                 if friction:
-                    NL.xi[k, 0] = 0.0
-                    NL.xi[k, 1] = 0.0
-                    NL.xi[k, 2] = 0.0
+                    xi[k, 0] = 0.0
+                    xi[k, 1] = 0.0
+                    xi[k, 2] = 0.0
             continue
         dist = math.sqrt(dist2)
         inv = 1.0 / dist
         n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
         overlap = rsum - dist
         ai = ri - 0.5 * overlap
-        aj = P.radius[j] - 0.5 * overlap
-        s0 = ai * wi0 + aj * P.omega[j, 0]
-        s1 = ai * wi1 + aj * P.omega[j, 1]
-        s2 = ai * wi2 + aj * P.omega[j, 2]
+        aj = radius[j] - 0.5 * overlap
+        s0 = ai * wi0 + aj * omega[j, 0]
+        s1 = ai * wi1 + aj * omega[j, 1]
+        s2 = ai * wi2 + aj * omega[j, 2]
         # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
-        c0 = vi0 - P.vel[j, 0] - (s1 * n2 - s2 * n1)
-        c1 = vi1 - P.vel[j, 1] - (s2 * n0 - s0 * n2)
-        c2 = vi2 - P.vel[j, 2] - (s0 * n1 - s1 * n0)
+        c0 = vi0 - vel[j, 0] - (s1 * n2 - s2 * n1)
+        c1 = vi1 - vel[j, 1] - (s2 * n0 - s0 * n2)
+        c2 = vi2 - vel[j, 2] - (s0 * n1 - s1 * n0)
         vn = c0 * n0 + c1 * n1 + c2 * n2
-        sj = P.species[j]
-        fn = linear_spring_dashpot(overlap, vn, T.kn[si, sj], T.gn[si, sj], tension)
+        sj = species[j]
+        fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
         F0, F1, F2 = fn * n0, fn * n1, fn * n2
-        NL.touch[k] = 1
+        touch[k] = 1
         if friction:
-            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, NL.xi, k, dt,
-                                        T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], abs(fn))
+            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt,
+                                        kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], abs(fn))
             F0 += t0
             F1 += t1
             F2 += t2
@@ -103,36 +116,56 @@ def _pair_forces(i, P, NL, T, f, tq, dt, tension, friction, periodic):
 
 
 @njit(cache=True)
-def _wall_forces(i, P, T, walls, f, tq, dt, tension, friction):
-    """Contact forces between particle i and every wall (contact point on the wall surface)."""
-    x0, x1, x2 = P.pos[i, 0], P.pos[i, 1], P.pos[i, 2]
-    ri = P.radius[i]
-    si = P.species[i]
-    for w in range(walls.kind.shape[0]):
-        dist, n0, n1, n2 = wall_distance(walls, w, x0, x1, x2)
+def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction):
+    """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall)."""
+    kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
+    velocity, spin, wall_species, near, touch, xi = (walls.velocity, walls.spin, walls.species, walls.near,
+                                                     walls.touch, walls.xi)
+    kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
+    for i in range(i0, i1):
+        if near[i] != 0:
+            _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside,
+                         velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt,
+                         tension, friction)
+
+
+@njit(cache=True, inline="always")
+def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, velocity,
+                 spin, wall_species, near_mask, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt, tension,
+                 friction):
+    x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+    ri = radius[i]
+    si = species[i]
+    near = near_mask[i]
+    if near == 0:
+        return
+    for w in range(kind.shape[0]):
+        if not (near >> w) & 1:
+            continue
+        dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, w, x0, x1, x2)
         overlap = ri - dist
         if overlap <= 0.0:
-            if walls.touch[i, w]:
-                walls.touch[i, w] = 0
-                walls.xi[i, w, 0] = 0.0
-                walls.xi[i, w, 1] = 0.0
-                walls.xi[i, w, 2] = 0.0
+            if touch[i, w]:
+                touch[i, w] = 0
+                xi[i, w, 0] = 0.0
+                xi[i, w, 1] = 0.0
+                xi[i, w, 2] = 0.0
             continue
         a = ri - overlap
-        u0, u1, u2 = wall_surface_velocity(walls, w, x0 - a * n0, x1 - a * n1, x2 - a * n2)
-        w0, w1, w2 = P.omega[i, 0], P.omega[i, 1], P.omega[i, 2]
+        u0, u1, u2 = wall_surface_velocity(point, direction, velocity, spin, w, x0 - a * n0, x1 - a * n1, x2 - a * n2)
+        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
         # v_c = v_i + ω_i × (−a n̂) − v_wall(c)
-        c0 = P.vel[i, 0] - a * (w1 * n2 - w2 * n1) - u0
-        c1 = P.vel[i, 1] - a * (w2 * n0 - w0 * n2) - u1
-        c2 = P.vel[i, 2] - a * (w0 * n1 - w1 * n0) - u2
+        c0 = vel[i, 0] - a * (w1 * n2 - w2 * n1) - u0
+        c1 = vel[i, 1] - a * (w2 * n0 - w0 * n2) - u1
+        c2 = vel[i, 2] - a * (w0 * n1 - w1 * n0) - u2
         vn = c0 * n0 + c1 * n1 + c2 * n2
-        sw = walls.species[w]
-        fn = linear_spring_dashpot(overlap, vn, T.kn[si, sw], T.gn[si, sw], tension)
+        sw = wall_species[w]
+        fn = linear_spring_dashpot(overlap, vn, kn_t[si, sw], gn_t[si, sw], tension)
         F0, F1, F2 = fn * n0, fn * n1, fn * n2
-        walls.touch[i, w] = 1
+        touch[i, w] = 1
         if friction:
-            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, walls.xi[i], w,
-                                        dt, T.kt[si, sw], T.gt[si, sw], T.mu[si, sw], abs(fn))
+            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i], w,
+                                        dt, kt_t[si, sw], gt_t[si, sw], mu_t[si, sw], abs(fn))
             F0 += t0
             F1 += t1
             F2 += t2
@@ -152,6 +185,9 @@ def force_pass(P, F, NL, T, params, walls, periodic):
     friction = params[FRICTION] != 0.0
     n = P.pos.shape[0]
     force, torque, bounds = F.force, F.torque, F.bounds
+    pos, vel, omega, radius, species = P.pos, P.vel, P.omega, P.radius, P.species
+    start, partner, image, touch, xi = NL.start, NL.j, NL.image, NL.touch, NL.xi
+    shift = None if periodic is None else periodic.shift
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         f = force[c]
@@ -165,10 +201,11 @@ def force_pass(P, F, NL, T, params, walls, periodic):
                 tq[i, 0] = 0.0
                 tq[i, 1] = 0.0
                 tq[i, 2] = 0.0
-        for i in range(bounds[c], bounds[c + 1]):
-            _pair_forces(i, P, NL, T, f, tq, dt, tension, friction, periodic)
-            if walls is not None:
-                _wall_forces(i, P, T, walls, f, tq, dt, tension, friction)
+        _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image, touch, xi,
+                    T, f, tq, dt, tension, friction, shift)
+        if walls is not None:
+            _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq, dt,
+                        tension, friction)
 
 
 @njit(cache=True, parallel=True)
@@ -233,6 +270,7 @@ def _permute_particles(P, walls, S, order):
     permute_rows(P.species, order, S.i32)
     permute_rows(P.ids, order, S.i64)
     if walls is not None:
+        permute_rows(walls.near, order, S.i64)
         permute_rows(walls.touch, order, S.w1)
         permute_rows(walls.xi, order, S.w3)
 
@@ -285,6 +323,8 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
         P.pos_at_build[i, 0] = P.pos[i, 0]
         P.pos_at_build[i, 1] = P.pos[i, 1]
         P.pos_at_build[i, 2] = P.pos[i, 2]
+    if walls is not None:
+        mark_near_walls(walls, P.pos, P.radius, params[REACH])
     _balance_chunks(NL, F.bounds)
     counters[BUILDS] += 1
     if lost:
@@ -297,14 +337,15 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
 def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic):
     """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
-    limit2 = 0.25 * params[SKIN] * params[SKIN]
+    half_skin = 0.5 * params[SKIN]
     for step in range(n_steps):
         rebuild_now = pending and step == 0
         if not rebuild_now:
             kick(P, F, params, True, max_disp2)
+            moved = math.sqrt(max_disp2.max())
             if walls is not None:
-                move_walls(walls, params[DT])
-            rebuild_now = max_disp2.max() > limit2
+                moved += move_walls(walls, params[DT])
+            rebuild_now = moved > half_skin
         if rebuild_now:
             status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
             if status != OK:

@@ -42,6 +42,8 @@ Walls = namedtuple("Walls", [
     "velocity",       # (W, 3) m/s
     "spin",           # (W,) rad/s about direction through point
     "species",        # (W,) int32
+    "point_at_build", # (W, 3) m, wall points at the last neighbour build
+    "near",           # (N,) int64, bit w set: the particle was within reach of wall w at the last build
     "touch",          # (N, W) uint8, particle-wall contact flags (history, in particle order)
     "xi",             # (N, W, 3) m, particle-wall tangential springs
 ])

@@ -2,7 +2,7 @@
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linear_spring_dashpot(overlap, normal_velocity, kn, gn, tension):
     """Linear spring-dashpot normal force magnitude (positive = repulsive) [N].
 

@@ -4,7 +4,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
     """Tangential force [N] from the spring ξ = xi[k] (updated in place), Cundall & Strack (1979).
 

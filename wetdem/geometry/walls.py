@@ -15,42 +15,42 @@ PLANE = 0
 CYLINDER = 1
 
 
-@njit(cache=True)
-def wall_distance(walls, w, x0, x1, x2):
+@njit(cache=True, inline="always")
+def wall_distance(kind, point, direction, radius, inside, w, x0, x1, x2):
     """Distance from a centre to wall ``w``'s surface and the unit normal from the wall to the centre.
 
     Plane: d = (x − p)·n̂.  Cylinder of radius R about axis ê through p, with ρ the distance of x from
     the axis: inside d = R − ρ, n̂ towards the axis; outside d = ρ − R, n̂ away from it.
     """
-    p0 = x0 - walls.point[w, 0]
-    p1 = x1 - walls.point[w, 1]
-    p2 = x2 - walls.point[w, 2]
-    e0, e1, e2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
+    p0 = x0 - point[w, 0]
+    p1 = x1 - point[w, 1]
+    p2 = x2 - point[w, 2]
+    e0, e1, e2 = direction[w, 0], direction[w, 1], direction[w, 2]
     along = p0 * e0 + p1 * e1 + p2 * e2
-    if walls.kind[w] == PLANE:
+    if kind[w] == PLANE:
         return along, e0, e1, e2
     q0 = p0 - along * e0
     q1 = p1 - along * e1
     q2 = p2 - along * e2
     rho = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     if rho == 0.0:
-        return walls.radius[w], 1.0, 0.0, 0.0
+        return radius[w], 1.0, 0.0, 0.0
     inv = 1.0 / rho
-    if walls.inside[w]:
-        return walls.radius[w] - rho, -q0 * inv, -q1 * inv, -q2 * inv
-    return rho - walls.radius[w], q0 * inv, q1 * inv, q2 * inv
+    if inside[w]:
+        return radius[w] - rho, -q0 * inv, -q1 * inv, -q2 * inv
+    return rho - radius[w], q0 * inv, q1 * inv, q2 * inv
 
 
-@njit(cache=True)
-def wall_surface_velocity(walls, w, c0, c1, c2):
+@njit(cache=True, inline="always")
+def wall_surface_velocity(point, direction, velocity, spin, w, c0, c1, c2):
     """Velocity of wall ``w``'s surface at the point c: v_w + Ω ê × (c − p)."""
-    om = walls.spin[w]
-    v0, v1, v2 = walls.velocity[w, 0], walls.velocity[w, 1], walls.velocity[w, 2]
+    om = spin[w]
+    v0, v1, v2 = velocity[w, 0], velocity[w, 1], velocity[w, 2]
     if om != 0.0:
-        e0, e1, e2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
-        r0 = c0 - walls.point[w, 0]
-        r1 = c1 - walls.point[w, 1]
-        r2 = c2 - walls.point[w, 2]
+        e0, e1, e2 = direction[w, 0], direction[w, 1], direction[w, 2]
+        r0 = c0 - point[w, 0]
+        r1 = c1 - point[w, 1]
+        r2 = c2 - point[w, 2]
         v0 += om * (e1 * r2 - e2 * r1)
         v1 += om * (e2 * r0 - e0 * r2)
         v2 += om * (e0 * r1 - e1 * r0)
@@ -59,9 +59,34 @@ def wall_surface_velocity(walls, w, c0, c1, c2):
 
 @njit(cache=True)
 def move_walls(walls, dt):
+    """Translate the walls by Δt v_w; returns the largest wall displacement since the last build."""
+    largest = 0.0
     for w in range(walls.kind.shape[0]):
+        moved2 = 0.0
         for a in range(3):
             walls.point[w, a] += dt * walls.velocity[w, a]
+            e = walls.point[w, a] - walls.point_at_build[w, a]
+            moved2 += e * e
+        largest = max(largest, moved2)
+    return math.sqrt(largest)
+
+
+@njit(cache=True)
+def mark_near_walls(walls, pos, radius, reach):
+    """Bit w of near[i] is set when particle i lies within r_i + reach of wall w (rebuild time), so the
+    force pass tests only those walls; the walls' positions at this build are recorded."""
+    n = pos.shape[0]
+    for w in range(walls.kind.shape[0]):
+        for a in range(3):
+            walls.point_at_build[w, a] = walls.point[w, a]
+    for i in range(n):
+        mask = 0
+        for w in range(walls.kind.shape[0]):
+            dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius, walls.inside, w,
+                                             pos[i, 0], pos[i, 1], pos[i, 2])
+            if dist < radius[i] + reach:
+                mask |= 1 << w
+        walls.near[i] = mask
 
 
 def wall_tables(scene):
@@ -102,6 +127,8 @@ def make_walls(tables, species_index, n_particles):
         velocity=np.array([w["velocity"] for w in tables], float).reshape(n, 3),
         spin=np.array([w["angular_velocity"] for w in tables], float),
         species=np.array([species_index[w["species"]] for w in tables], np.int32),
+        point_at_build=np.array([w["point"] for w in tables], float).reshape(n, 3),
+        near=np.zeros(n_particles, np.int64),
         touch=np.zeros((n_particles, n), np.uint8),
         xi=np.zeros((n_particles, n, 3)),
     )

@@ -1,0 +1,279 @@
+"""Dialects: the conventions of the three reference codes as named presets (DESIGN 2.4).
+
+A dialect is a frozen bundle of switches. It changes physics (which radius enters the force law,
+what happens while the particles overlap, when a bridge ruptures, how liquid is shared), never the
+engine. ``get_dialect(name)`` returns one of :data:`DIALECTS`:
+
+========================  ================  =====================  ==================  ======================
+switch                    wetdem (default)  mercurydpm             yade                liggghts (easo)
+========================  ================  =====================  ==================  ======================
+radius_convention         harmonic          harmonic (wall: 2r)    harmonic-wall-r     geometric (R2 = max r)
+overlap_mode              hold-law          constant               none                hold-law
+normal_tension            True              True                   False               True
+rupture_criterion         lian              lian                   willett-15          lian, capped 0.1(r1+r2)
+formation_rule            equal-split       whole-film, sequential equal-split         film-fraction (0.05)
+max_bridge_volume_factor  None (scene)      None (scene)           0.03 (min r)^3      None
+rupture_rule              to-films          to-bridges (chi = 1)   fill-deficits       proportional-exchange
+========================  ================  =====================  ==================  ======================
+
+Where each entry comes from is written next to each preset below and in docs/liquid.md. The
+formation and rupture rule names are those of DESIGN 2.3 (implemented in ``wetdem.liquid``);
+``film-fraction`` and ``proportional-exchange`` name the LIGGGHTS easo behaviour.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from . import capillary as _cap
+
+__all__ = ["Dialect", "DIALECTS", "get_dialect", "FORMATION_RULES", "FORMATION_ORDERS",
+           "RUPTURE_RULES"]
+
+#: formation rules (DESIGN 2.3): how a new bridge takes liquid from the two films
+FORMATION_RULES = ("equal-split", "whole-film", "film-fraction")
+#: order in which the formations of one step are applied
+FORMATION_ORDERS = ("batched", "sequential")
+#: rupture rules (DESIGN 2.3): where the liquid of a ruptured bridge goes
+RUPTURE_RULES = ("to-films", "own-share", "to-bridges", "fill-deficits", "proportional-exchange")
+
+
+@dataclass(frozen=True)
+class Dialect:
+    """Switches that reproduce one code's conventions. All lengths SI.
+
+    Attributes
+    ----------
+    name:
+        The dialect's name (a key of :data:`DIALECTS`).
+    radius_convention:
+        Radius R that enters the force law (a key of ``capillary.RADIUS_CONVENTIONS``):
+        ``harmonic`` R_h = 2 r1 r2/(r1 + r2), wall → 2 r; ``harmonic-wall-r`` R_h, wall → r;
+        ``geometric`` sqrt(r1 r2), wall → r.
+    overlap_mode:
+        Capillary force while the particles overlap (gap < 0; a key of
+        ``capillary.OVERLAP_MODES``): ``hold-law`` the law's value at s = 0; ``constant``
+        2 pi R gamma cos(theta); ``none`` zero.
+    normal_tension:
+        Whether the viscous part of the normal contact force may pull (True), or the total
+        elastic + viscous normal force is clipped at 0 (False; YADE's ViscoelasticPM, which gives
+        e = 0.8838 instead of 0.8808 for the seed parameters).
+    rupture_criterion:
+        Rupture gap s_c (a key of ``capillary.RUPTURE_IDS``): ``lian`` or ``willett-15``.
+    rupture_cap_ratio:
+        If not None, s_c is capped at ``rupture_cap_ratio * (r1 + r2)`` (LIGGGHTS: the interaction
+        range r * maxSeparationDistanceRatio, recommended 1.1, so the cap ratio is 0.1).
+    formation_rule:
+        How a bridge takes liquid on first contact (one of :data:`FORMATION_RULES`).
+    formation_order:
+        ``batched`` (shares computed from the films at the start of the event pass, order
+        independent) or ``sequential`` (each formation in pair order sees the films left by the
+        previous ones).
+    bridge_volume_fraction:
+        For ``film-fraction`` formation: V_b = fraction * (V_f,i + V_f,j), recomputed each step.
+    max_bridge_volume_factor:
+        If not None, V_max = factor * min(r1, r2)^3 (YADE: 0.03); None: the scene's
+        ``liquid.max_bridge_volume``.
+    rupture_rule:
+        Where the liquid of a ruptured bridge goes (one of :data:`RUPTURE_RULES`).
+    rupture_bridge_fraction:
+        For ``to-bridges``: the fraction chi of each particle's half spread over its other wet
+        bridges (the rest, and any excess over V_max, go to the film).
+    soulie_effective_radius:
+        For the ``soulie`` law: use R_h (the convention's radius) in place of both sqrt(r1 r2) and
+        R2 = max(r1, r2) (YADE's variant) instead of the raw radii (Soulié 2006, LIGGGHTS).
+    native_model:
+        The force law the code itself uses for this kind of simulation, if it has one fixed law
+        (informative; the scene's ``liquid.model`` decides).
+    source:
+        Where the choices come from, in words.
+    """
+
+    name: str
+    radius_convention: str
+    overlap_mode: str
+    normal_tension: bool
+    rupture_criterion: str
+    rupture_cap_ratio: float | None
+    formation_rule: str
+    formation_order: str
+    bridge_volume_fraction: float | None
+    max_bridge_volume_factor: float | None
+    rupture_rule: str
+    rupture_bridge_fraction: float
+    soulie_effective_radius: bool
+    native_model: str | None
+    source: str
+
+    def __post_init__(self):
+        _cap.radius_convention_id(self.radius_convention)
+        _cap.overlap_mode_id(self.overlap_mode)
+        _cap.rupture_id(self.rupture_criterion)
+        if self.native_model is not None:
+            _cap.model_id(self.native_model)
+        for value, allowed, what in ((self.formation_rule, FORMATION_RULES, "formation rule"),
+                                     (self.formation_order, FORMATION_ORDERS, "formation order"),
+                                     (self.rupture_rule, RUPTURE_RULES, "rupture rule")):
+            if value not in allowed:
+                raise ValueError(f"unknown {what} {value!r}; valid: "
+                                 + ", ".join(repr(a) for a in allowed))
+        if self.formation_rule == "film-fraction" and not self.bridge_volume_fraction:
+            raise ValueError("formation rule 'film-fraction' needs bridge_volume_fraction > 0")
+
+    # kernel ids -------------------------------------------------------------------------------
+    @property
+    def radius_convention_id(self) -> int:
+        """Kernel id of :attr:`radius_convention`."""
+        return _cap.RADIUS_CONVENTIONS[self.radius_convention]
+
+    @property
+    def overlap_mode_id(self) -> int:
+        """Kernel id of :attr:`overlap_mode`."""
+        return _cap.OVERLAP_MODES[self.overlap_mode]
+
+    @property
+    def rupture_criterion_id(self) -> int:
+        """Kernel id of :attr:`rupture_criterion`."""
+        return _cap.RUPTURE_IDS[self.rupture_criterion]
+
+    def max_bridge_volume(self, r1, r2, default):
+        """V_max [m^3] for a bridge between radii r1, r2: the dialect's rule, else ``default``."""
+        if self.max_bridge_volume_factor is None:
+            return default
+        r = min(r1, r2)
+        return self.max_bridge_volume_factor * r * r * r
+
+    def as_dict(self):
+        """The switches as a plain dict (for the resolved-scene attribute of output files)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+# ------------------------------------------------------------------------------------------------
+# wetdem: the project's own defaults (DESIGN 2.2–2.4). R_h everywhere, Derjaguin's 2r at walls
+# (the r2 → inf limit of R_h); the law is held at its s = 0 value while overlapping, so the force
+# is continuous through contact; Lian's rupture distance; order-independent (batched) equal-split
+# formation and to-films rupture, so that results do not depend on pair order.
+WETDEM = Dialect(
+    name="wetdem",
+    radius_convention="harmonic",
+    overlap_mode="hold-law",
+    normal_tension=True,
+    rupture_criterion="lian",
+    rupture_cap_ratio=None,
+    formation_rule="equal-split",
+    formation_order="batched",
+    bridge_volume_fraction=None,
+    max_bridge_volume_factor=None,
+    rupture_rule="to-films",
+    rupture_bridge_fraction=1.0,
+    soulie_effective_radius=False,
+    native_model=None,
+    source="wetdem defaults (DESIGN 2.2-2.4)",
+)
+
+# mercurydpm: MercuryDPM's liquid-migration Willett interaction (LiquidMigrationWillet), as
+# described in its documentation and in Roy, Luding & Weinhart, New J. Phys. 19 (2017) 043014 and
+# the 2015 comparison (Gladkyy, Roy, Weinhart, Luding, Schwarze, PARTICLES 2015):
+# - force law: Willett's closed form written with the full gap, 2 pi R gamma cos(theta) /
+#   (1 + (1.05 + 2.5 s^) s^), s^ = s sqrt(R/V) (Willett 2000 eqs. 12-13), with the harmonic
+#   effective radius and R = 2r for a wall (Derjaguin's sphere-plane value; DESIGN App. A);
+# - while overlapping the force is the constant contact value 2 pi R gamma cos(theta);
+# - the viscous normal force is not clipped (tension allowed);
+# - rupture at Lian's s_c = (1 + theta/2) V^(1/3) (Lian, Thornton & Adams 1993);
+# - formation: the bridge takes the two films (capped at the species' maximum bridge volume),
+#   contacts processed one after another (sequential); rupture: the liquid is passed on to the
+#   particles' other bridges (Mani, Kadau, Or, Herrmann, PRL 108 (2012) 248001), chi = 1.
+MERCURYDPM = Dialect(
+    name="mercurydpm",
+    radius_convention="harmonic",
+    overlap_mode="constant",
+    normal_tension=True,
+    rupture_criterion="lian",
+    rupture_cap_ratio=None,
+    formation_rule="whole-film",
+    formation_order="sequential",
+    bridge_volume_fraction=None,
+    max_bridge_volume_factor=None,
+    rupture_rule="to-bridges",
+    rupture_bridge_fraction=1.0,
+    soulie_effective_radius=False,
+    native_model="willett-analytic",
+    source="MercuryDPM LiquidMigrationWillet documentation; Roy, Luding, Weinhart NJP 2017; "
+           "Mani et al. PRL 2012; Willett et al. 2000; Lian et al. 1993",
+)
+
+# yade: YADE's ViscElCapMat / ViscElCapPhys with the liquid-migration option, as described in its
+# documentation, in Gladkyy & Schwarze, Granular Matter 16 (2014) 911 (the six capillary laws
+# Willett numeric/analytic, Rabinovich, Lambert, Weigert, Soulié, all with R_h), and in Mani,
+# Kadau & Herrmann, Granular Matter 15 (2013) 447 (migration):
+# - R = R_h between spheres, R = r for a sphere-wall bridge; the Soulié law uses R_h for both
+#   sqrt(r1 r2) and R2 (DESIGN App. A);
+# - no capillary force while the particles overlap;
+# - the viscoelastic normal force is clipped at zero (no tension): e = 0.8838 instead of 0.8808
+#   for the seed parameters (DESIGN 2.4);
+# - rupture at Willett's eq. 15, s_c = (1 + theta/2)(V^(1/3) + 0.1 V^(2/3)/R);
+# - formation: equal split of the films with V_max = 0.03 min(r)^3 per bridge (Mani 2013 as
+#   implemented in YADE); rupture: half to each film, then the film above its residue is pushed
+#   into the particle's other bridges in proportion to their room (fill-deficits).
+YADE = Dialect(
+    name="yade",
+    radius_convention="harmonic-wall-r",
+    overlap_mode="none",
+    normal_tension=False,
+    rupture_criterion="willett-15",
+    rupture_cap_ratio=None,
+    formation_rule="equal-split",
+    formation_order="batched",
+    bridge_volume_fraction=None,
+    max_bridge_volume_factor=0.03,
+    rupture_rule="fill-deficits",
+    rupture_bridge_fraction=1.0,
+    soulie_effective_radius=True,
+    native_model=None,
+    source="YADE ViscElCapMat/ViscElCapPhys documentation; Gladkyy & Schwarze, Granular Matter "
+           "2014; Mani, Kadau, Herrmann, Granular Matter 2013; Willett et al. 2000 eq. 15",
+)
+
+# liggghts: LIGGGHTS-PUBLIC 3.x "cohesion easo/capillary/viscous" (its documentation page; the
+# composition follows Easo & Wassgren, AIChE Annual Meeting 2013):
+# - force law: Soulié 2006, F = pi gamma sqrt(ri rj) [exp(A s/R2 + B) + C], V* = V/R2^3 with R2 the
+#   larger radius -> radius convention geometric (sqrt(r1 r2)) with the raw radii for Soulié;
+# - the force is the law at s = 0 while the particles overlap; no clipping of the viscous force;
+# - rupture at Lian's distance for the bridge volume; the interaction range
+#   r * maxSeparationDistanceRatio (recommended 1.1) caps it at 0.1 (ri + rj);
+# - bridge volume recomputed from the films at every step, Vbond = 0.05 (V_f,i + V_f,j);
+# - at break-up the liquid is shared so that both particles end with the same liquid content
+#   (volume % of solid), i.e. in proportion to particle volume (proportional-exchange).
+# The easo model is pair-only in LIGGGHTS (not for fix wall/gran); the wall convention here
+# (R = r) is the geometric limit used when a wetdem scene has walls.
+LIGGGHTS = Dialect(
+    name="liggghts",
+    radius_convention="geometric",
+    overlap_mode="hold-law",
+    normal_tension=True,
+    rupture_criterion="lian",
+    rupture_cap_ratio=0.1,
+    formation_rule="film-fraction",
+    formation_order="batched",
+    bridge_volume_fraction=0.05,
+    max_bridge_volume_factor=None,
+    rupture_rule="proportional-exchange",
+    rupture_bridge_fraction=1.0,
+    soulie_effective_radius=False,
+    native_model="soulie",
+    source="LIGGGHTS-PUBLIC documentation, gran cohesion easo/capillary/viscous; Easo & Wassgren "
+           "2013; Soulié et al. 2006; Lian et al. 1993",
+)
+
+#: dialect name → preset
+DIALECTS = {d.name: d for d in (WETDEM, MERCURYDPM, YADE, LIGGGHTS)}
+
+
+def get_dialect(name):
+    """The :class:`Dialect` called ``name``; ValueError naming the bad name and the valid ones."""
+    if isinstance(name, Dialect):
+        return name
+    try:
+        return DIALECTS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown dialect {name!r}; valid: "
+                         + ", ".join(repr(k) for k in DIALECTS)) from None
