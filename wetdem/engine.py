@@ -178,7 +178,7 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, periodic):
+def force_pass(P, F, NL, T, params, walls, shift):
     """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]."""
     dt = params[DT]
     tension = params[TENSION] != 0.0
@@ -187,7 +187,6 @@ def force_pass(P, F, NL, T, params, walls, periodic):
     force, torque, bounds = F.force, F.torque, F.bounds
     pos, vel, omega, radius, species = P.pos, P.vel, P.omega, P.radius, P.species
     start, partner, image, touch, xi = NL.start, NL.j, NL.image, NL.touch, NL.xi
-    shift = None if periodic is None else periodic.shift
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         f = force[c]
@@ -334,7 +333,7 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
 
 
 @njit(cache=True)
-def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic):
+def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, shift):
     """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
     half_skin = 0.5 * params[SKIN]
@@ -350,16 +349,16 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
             status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
             if status != OK:
                 return step, status
-        force_pass(P, F, NL, T, params, walls, periodic)
+        force_pass(P, F, NL, T, params, walls, shift)
         kick(P, F, params, False, max_disp2)
         counters[STEPS] += 1
     return n_steps, OK
 
 
 @njit(cache=True)
-def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic):
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift):
     """First neighbour build and force evaluation before the first step."""
     status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
     if status == OK:
-        force_pass(P, F, NL, T, params, walls, periodic)
+        force_pass(P, F, NL, T, params, walls, shift)
     return status

@@ -147,6 +147,7 @@ class Simulation:
         self.wall_list = wall_tables(self.scene)
         self.walls = make_walls(self.wall_list, species_index, n) if self.wall_list else None
         self.periodic = self._periodic()
+        self.shift = None if self.periodic is None else self.periodic.shift
         self.contact_time = shortest_contact_time(self.tables, spc, mass)
         dt = sim_t["dt"]
         self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
@@ -247,7 +248,7 @@ class Simulation:
     def _prime(self):
         while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
                                               self.tables, self.params, self.counters, self.walls,
-                                              self.periodic)):
+                                              self.periodic, self.shift)):
             pass
 
     # ---- running ---------------------------------------------------------------------------------
@@ -266,7 +267,7 @@ class Simulation:
         while n_steps > 0:
             done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
                                             self.scratch, self.tables, self.params, self.counters,
-                                            self.max_disp2, self.walls, self.periodic)
+                                            self.max_disp2, self.walls, self.periodic, self.shift)
             self.step_count += done
             n_steps -= done
             pending = self._check_status(status)
@@ -341,6 +342,10 @@ class Simulation:
 
     def n_wall_contacts(self):
         return 0 if self.walls is None else int(self.walls.touch.sum())
+
+    def n_bridges(self):
+        """Capillary bridges (touching or stretched); none in a dry scene."""
+        return 0
 
     def liquid_balance(self):
         """Liquid in films, in bridges and in total [m³] (a dry scene holds none)."""

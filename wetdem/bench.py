@@ -1,0 +1,153 @@
+"""``wetdem bench``: particle-steps/s on settled dry packings of the seed parameters.
+
+The packing: N spheres (D = 2.2 mm ± 10 %) settled under gravity in a box periodic along x and y with flat
+walls at the bottom and top, base about 0.66 N^(1/3) D wide. Settled packings are cached on disk and reused
+(and handed to the peer codes, so that every code runs the very same scene). Throughput runs A B A B: for
+each repeat every (N, threads) case runs once, so machine noise hits all cases alike; medians are reported.
+"""
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+SEED_MATERIAL = dict(density=2000.0, stiffness_normal=110.0, stiffness_tangential=12.0, damping_normal=0.002,
+                     damping_tangential=0.0005, friction=0.5)
+DIAMETER = 2.2e-3
+
+
+def bench_scene(n, start=None):
+    """The benchmark scene for N particles (generated loose; or from a saved settled state)."""
+    width = 0.66 * n ** (1 / 3) * DIAMETER * 1.6
+    height_loose = n * (math.pi / 6 * DIAMETER ** 3) / 0.30 / width ** 2
+    scene = {
+        "simulation": {"progress": False, "threads": 1, "sort_interval": 10},
+        "material": dict(SEED_MATERIAL),
+        "geometry": {"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [width, width, 1.3 * height_loose + 0.01],
+                     "periodic": [True, True, False]},
+        "particles": {"count": n, "radius_min": 0.45 * DIAMETER, "radius_max": 0.55 * DIAMETER,
+                      "region": {"kind": "box", "lower": [0.0, 0.0, 0.0],
+                                 "upper": [width, width, 1.2 * height_loose]}},
+    }
+    if start is not None:
+        scene["particles"] = {"start": os.path.abspath(start)}
+    return scene
+
+
+def settled_packing(n, cache):
+    """Path of a settled packing of N particles (made once: 0.25 s of settling under gravity)."""
+    from .io.state_file import save_state
+    from .simulation import Simulation
+    os.makedirs(cache, exist_ok=True)
+    path = os.path.join(cache, f"packing-{n}.npz")
+    if not os.path.exists(path):
+        sim = Simulation(bench_scene(n), threads=2)
+        sim.advance(int(round(0.25 / sim.dt)))
+        save_state(path, sim)
+        geo = sim.scene["geometry"]
+        state = dict(np.load(path))
+        state.update(box_lower=np.array(geo["lower"]), box_upper=np.array(geo["upper"]),
+                     periodic=np.array(geo["periodic"]))
+        np.savez(path, **state)
+    return path
+
+
+def _memory_bytes(sim):
+    arrays = list(sim.P) + list(sim.F) + list(sim.NL) + list(sim.NS) + list(sim.grid) + list(sim.scratch)
+    if sim.walls is not None:
+        arrays += list(sim.walls)
+    return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
+
+
+def measure(n, threads, steps, packing):
+    """Particle-steps/s of one timed run (after a warm-up of 200 steps)."""
+    import numba
+    from .simulation import Simulation
+    numba.set_num_threads(threads)
+    sim = Simulation(bench_scene(n, start=packing), threads=threads)
+    sim.advance(200)
+    builds = sim.counters[1]
+    t0 = time.perf_counter()
+    sim.advance(steps)
+    elapsed = time.perf_counter() - t0
+    return dict(code="wetdem", n=n, threads=threads, steps=steps, seconds=elapsed,
+                particle_steps_per_s=n * steps / elapsed, us_per_particle_step=elapsed / (n * steps) * 1e6,
+                builds=int(sim.counters[1] - builds), contacts_per_particle=2 * sim.n_contacts() / n,
+                bytes_per_particle=_memory_bytes(sim) / n)
+
+
+def compile_times():
+    """Seconds to the first step of a tiny scene with an empty numba cache (cold) and again (cached)."""
+    code = ("import time; t=time.perf_counter(); import wetdem; from wetdem.bench import bench_scene; "
+            "s=wetdem.Simulation(bench_scene(300), threads=1); s.advance(10); print(time.perf_counter()-t)")
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("cold", "cached"):
+            res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            out[label] = float(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def _peer(name, packing, steps, threads):
+    here = os.path.join(os.path.dirname(__file__), "..", "studies", "benchmarks", "peers")
+    sys.path.insert(0, os.path.abspath(here))
+    if name == "liggghts":
+        from liggghts import run_liggghts
+        res = run_liggghts(packing, steps, threads=threads, processors="* * 1")
+        return dict(code="liggghts", n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
+                    particle_steps_per_s=res["particle_steps_per_s"],
+                    us_per_particle_step=res["us_per_particle_step"])
+    raise ValueError(f"unknown peer code {name!r}; known: liggghts")
+
+
+def table(results):
+    """Markdown table of the medians per (code, N, threads), with the wetdem/peer ratio."""
+    groups = {}
+    for r in results:
+        groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r)
+    med = {k: statistics.median(x["particle_steps_per_s"] for x in v) for k, v in groups.items()}
+    lines = ["| code | N | threads | particle-steps/s (median) | µs/particle-step | runs | wetdem/peer |",
+             "|---|---|---|---|---|---|---|"]
+    for (code, n, th), value in sorted(med.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0] != "wetdem")):
+        ratio = ""
+        if code != "wetdem" and ("wetdem", n, th) in med:
+            ratio = f"{med[('wetdem', n, th)] / value:.2f}"
+        lines.append(f"| {code} | {n} | {th} | {value / 1e6:.2f} M | {1e6 / value:.3f} | {len(groups[(code, n, th)])}"
+                     f" | {ratio} |")
+    return "\n".join(lines)
+
+
+def main(args):
+    sizes = [int(s) for s in args.sizes.split(",") if s]
+    threads = [int(t) for t in args.threads.split(",") if t]
+    peers = [p for p in args.peers.split(",") if p]
+    packings = {n: settled_packing(n, args.cache) for n in sizes}
+    results = []
+    for rep in range(args.repeats):
+        for n in sizes:
+            steps = args.steps or max(200, int(4e7 / n))
+            for th in threads:
+                runs = [("wetdem", None)] + [(p, p) for p in peers]
+                for code, peer in runs:
+                    r = measure(n, th, steps, packings[n]) if peer is None else _peer(peer, packings[n], steps, th)
+                    r["repeat"] = rep
+                    results.append(r)
+                    print(json.dumps(r), flush=True)
+    text = table(results)
+    if args.compile:
+        ct = compile_times()
+        text += f"\n\nCompile time to the first step: cold {ct['cold']:.1f} s, cached {ct['cached']:.1f} s"
+    wet = [r for r in results if r["code"] == "wetdem"]
+    if wet:
+        text += f"\n\nMemory: {statistics.median(r['bytes_per_particle'] for r in wet):.0f} bytes per particle"
+    print(text)
+    if args.markdown:
+        with open(args.markdown, "w") as fh:
+            fh.write(text + "\n")
+    return 0

@@ -1,0 +1,55 @@
+"""series.nc: one row per output time (contacts, bridges, liquid balance, kinetic energy)."""
+import numpy as np
+import xarray as xr
+
+from .atomic import atomic_path
+
+COLUMNS = {
+    # name: (units, long_name)
+    "liquid_film": ("m3", "liquid volume held in particle films"),
+    "liquid_bridge": ("m3", "liquid volume held in capillary bridges"),
+    "liquid_total": ("m3", "total liquid volume (films + bridges)"),
+    "n_contacts": ("1", "touching particle-particle pairs"),
+    "n_wall_contacts": ("1", "touching particle-wall pairs"),
+    "n_bridges": ("1", "capillary bridges (touching or stretched)"),
+    "kinetic_energy": ("J", "translational plus rotational kinetic energy"),
+    "neighbor_builds": ("1", "neighbour-list builds so far"),
+}
+
+
+class SeriesRecorder:
+    """Observer that appends one row per call (the simulation calls it at every output time)."""
+
+    def __init__(self):
+        self.rows = {name: [] for name in COLUMNS}
+        self.time = []
+
+    def __call__(self, sim):
+        if self.time and sim.time <= self.time[-1]:
+            return
+        balance = sim.liquid_balance()
+        self.time.append(sim.time)
+        self.rows["liquid_film"].append(balance["film"])
+        self.rows["liquid_bridge"].append(balance["bridge"])
+        self.rows["liquid_total"].append(balance["total"])
+        self.rows["n_contacts"].append(sim.n_contacts())
+        self.rows["n_wall_contacts"].append(sim.n_wall_contacts())
+        self.rows["n_bridges"].append(sim.n_bridges())
+        self.rows["kinetic_energy"].append(sim.kinetic_energy())
+        self.rows["neighbor_builds"].append(int(sim.counters[1]))
+
+    def dataset(self, scene_toml=""):
+        data = {}
+        for name, (units, long_name) in COLUMNS.items():
+            values = np.asarray(self.rows[name])
+            data[name] = ("time", values, {"units": units, "long_name": long_name})
+        ds = xr.Dataset(data, coords={"time": ("time", np.asarray(self.time, float),
+                                               {"units": "s", "long_name": "simulated time"})})
+        ds.attrs.update(title="wetdem time series", Conventions="CF-1.8", scene=scene_toml)
+        return ds
+
+    def write(self, path, scene_toml=""):
+        """Write series.nc atomically (temporary file, then rename)."""
+        ds = self.dataset(scene_toml)
+        with atomic_path(path, ".nc") as tmp:
+            ds.to_netcdf(tmp, engine="netcdf4")
