@@ -356,9 +356,10 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
 
 
 @njit(cache=True)
-def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift):
-    """First neighbour build and force evaluation before the first step."""
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, evaluate):
+    """First neighbour build and (with ``evaluate``) force evaluation before the first step; a restart
+    brings its forces from the saved state instead, so its springs are not incremented twice."""
     status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
-    if status == OK:
+    if status == OK and evaluate:
         force_pass(P, F, NL, T, params, walls, shift)
     return status

@@ -116,7 +116,8 @@ SCHEMA = Table({
         "settle_kinetic_energy": Key("float", "J", "settled when the mean kinetic energy per particle "
                                      "falls below this; auto = 1e-6 m g d", "auto", positive=True, auto=True),
         "settle_max_time": Key("float", "s", "give up settling after this simulated time", 2.0, positive=True),
-        "start": Key("path", doc="start from a saved state (.npz written by a run or by settling)"),
+        "start": Key("path", doc="start from a saved state (.npz written by a run or by settling); "
+                     "takes precedence over positions/count"),
     }),
     "geometry": Table({
         "kind": Key("choice", doc="domain", default="none", choices=("none", "box")),
@@ -298,9 +299,11 @@ def _check_consistency(d, base_dir):
     names = [s["name"] for s in (d["species"] or [d["material"]])]
     if len(set(names)) != len(names):
         raise SceneError("species", "names must be unique", names)
-    explicit = parts["positions"] is not None
-    generated = parts["count"] is not None
     started = parts["start"] is not None
+    explicit = parts["positions"] is not None and not started
+    generated = parts["count"] is not None and not started and not explicit
+    if parts["positions"] is not None and parts["count"] is not None and not started:
+        raise SceneError("particles", "give either positions (with radii) or count (with radius_min, radius_max)")
     if sum((explicit, generated, started)) != 1:
         raise SceneError("particles", "give exactly one of positions (with radii), count (with radius_min, "
                          "radius_max) or start")

@@ -183,9 +183,11 @@ class Simulation:
         self.NS = empty_neighbor_list(n, capacity, self.friction)
         self.step_count = 0
         self.start_time = 0.0
+        saved_forces = None
         if history is not None:
             self._restore_history(history)
-        self._prime()
+            saved_forces = (history["forces"], history["torques"])
+        self._prime(saved_forces)
         if self.scene["particles"]["settle"]:
             self.settle()
 
@@ -245,11 +247,18 @@ class Simulation:
                                   "rebuild (skin too small for this motion?)")
         return False
 
-    def _prime(self):
+    def _prime(self, saved_forces=None):
+        """Neighbour build and forces before the first step (forces of a saved state are taken as they
+        were, so that a restart continues the same trajectory)."""
         while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
                                               self.tables, self.params, self.counters, self.walls,
-                                              self.periodic, self.shift)):
+                                              self.periodic, self.shift, saved_forces is None)):
             pass
+        if saved_forces is not None:
+            self.F.force[:] = 0.0
+            self.F.torque[:] = 0.0
+            self.F.force[0] = saved_forces[0][self.P.ids]
+            self.F.torque[0] = saved_forces[1][self.P.ids]
 
     # ---- running ---------------------------------------------------------------------------------
     @property

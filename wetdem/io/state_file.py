@@ -1,7 +1,8 @@
 """Saved particle states (.npz): the start of other runs (a settled packing) and end-of-run checkpoints.
 
 A state holds, in the user's particle numbering: positions, velocities, angular velocities, radii,
-species (row into ``species_names``), the simulated time, and the contact history (touching pairs with
+species (row into ``species_names``), the simulated time, the forces and torques of the last step, and
+the contact history (touching pairs with
 their tangential springs, particle-wall contacts with theirs), so a run started from it keeps its
 static friction.
 """
@@ -17,7 +18,7 @@ def save_state(path, sim):
     arrays = dict(positions=parts.positions, velocities=parts.velocities,
                   angular_velocities=parts.angular_velocities, radii=parts.radii, species=parts.species,
                   species_names=np.array(sim.species_names), time=np.float64(sim.time),
-                  pairs=pairs.astype(np.int64), pair_xi=xi)
+                  pairs=pairs.astype(np.int64), pair_xi=xi, forces=parts.forces, torques=parts.torques)
     if sim.walls is not None:
         order = np.argsort(sim.P.ids)
         arrays["wall_touch"] = sim.walls.touch[order]
