@@ -7,7 +7,7 @@ from conftest import random_box_scene
 
 
 def run_once(threads):
-    scene = random_box_scene(n=500, phi=0.3, threads=threads)
+    scene = random_box_scene(n=500, phi=0.2, threads=threads)
     scene["particles"] = {k: v for k, v in scene["particles"].items() if v is not None}
     sim = wetdem.Simulation(scene)
     sim.advance(2000)

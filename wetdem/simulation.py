@@ -12,6 +12,7 @@ from .errors import SceneError, SimulationError
 from .generate import generate
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
+from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
 from .species import pair_tables, shortest_contact_time
 from .state import Forces, Particles, Periodic, empty_neighbor_list, image_shift_table
@@ -148,16 +149,19 @@ class Simulation:
         self.walls = make_walls(self.wall_list, species_index, n) if self.wall_list else None
         self.periodic = self._periodic()
         self.shift = None if self.periodic is None else self.periodic.shift
-        self.contact_time = shortest_contact_time(self.tables, spc, mass)
+        self.contact_time = shortest_contact_time(self.tables, spc, mass)  # of the material, also for normal = none
         dt = sim_t["dt"]
         self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
         if self.dt > self.contact_time / 5.0:
             raise SceneError("simulation.dt", f"must be below t_c/5 = {self.contact_time / 5:.3g} s for a stable "
                              "contact integration", self.dt)
         self.friction = self._friction_on()
+        self.models = active_models(self.scene, self.friction)
+        if self.models["normal"].name == "none":
+            self.tables = self.tables._replace(kn=0.0 * self.tables.kn, gn=0.0 * self.tables.gn)
         skin = sim_t["skin"]
         self.skin = 0.2 * float(np.mean(radii)) if skin == "auto" else skin
-        self.interaction_range = 0.0
+        self.interaction_range = interaction_range(self.models, self.scene)
         reach = self.skin + self.interaction_range
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)
@@ -186,7 +190,8 @@ class Simulation:
         saved_forces = None
         if history is not None:
             self._restore_history(history)
-            saved_forces = (history["forces"], history["torques"])
+            if "forces" in history:
+                saved_forces = (history["forces"], history["torques"])
         self._prime(saved_forces)
         if self.scene["particles"]["settle"]:
             self.settle()
