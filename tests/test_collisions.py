@@ -524,3 +524,22 @@ def test_sticking_tangential_oscillation(gt, tension):
         assert abs(u_eng - u_or) < budget_u(dt, tension) * vt0, (dt, u_eng / vt0, u_or / vt0)
         assert u_eng < 0.0          # the contact point comes back: negative tangential restitution
         dt /= 4.0
+
+
+def test_wall_lever_arm_at_large_overlap():
+    """Gross sliding at v_n0 = 0.4 m/s, where the overlap reaches v_n0/sqrt(k/m) ≈ 0.12 r: the
+    friction force acts at the contact point on the wall surface, lever arm r − δ, so the spin falls
+    short of the rigid-body (5/2) μ (1+e) v_n0 / r by about ∫δ f_n dt / (r ∫f_n dt) ≈ (π/4) δ_max/r.
+    wetdem against the oracle (which has the r − δ arm) to 1% of the spin, where the rigid-body value
+    is more than 5% away; the centre's tangential velocity is unaffected (J_t = μ ∫|f_n| either way)."""
+    vn0 = np.array([0.4, 0.4])
+    vt0 = np.array([6.0, 10.0]) * vn0
+    eng = wall_impacts(vn0, vt0)
+    vt1_rigid, w1_rigid = rigid_body_sliding(vn0, vt0)
+    jt = MU * (1.0 + E_WALL) * vn0
+    for k in range(len(vn0)):
+        o = oblique_oracle(vn0[k], vt0[k])
+        assert abs(o["omega1"] - w1_rigid[k]) > 0.05 * w1_rigid[k]
+        assert abs(eng["omega1"][k] - o["omega1"]) < 0.01 * o["omega1"], (eng["omega1"][k], o["omega1"])
+        assert abs(eng["vt1"][k] - o["vt1"]) < 0.005 * jt[k]
+        assert abs(eng["vt1"][k] - vt1_rigid[k]) < 0.005 * jt[k]

@@ -12,11 +12,14 @@ import math
 
 from numba import njit, prange
 
+from .capillary import capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import mark_near_walls, move_walls, wall_distance, wall_surface_velocity
-from .neighbors import (bin_particles, build_pairs, carry_history, copy_list, layout_grid, permute_rows,
-                        wrap_periodic)
+from .liquid import (BREAK, CAP_RATIO, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE, SOULIE_EFFECTIVE, THETA,
+                     event_pass)
+from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, layout_grid,
+                        permute_rows, wrap_periodic)
 from .state import NO_IMAGE
 
 # params layout (float64 array)
@@ -31,27 +34,48 @@ GROW_PAIRS = 1
 LOST_CONTACT = 2
 
 
+@njit(cache=True, inline="always")
+def _bridge_force(ri, rj, gap, volume, lpar, lint):
+    """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
+    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary)."""
+    r_eff = effective_radius(ri, rj, lint[CONVENTION])
+    r1, r2 = ri, rj
+    if lint[SOULIE_EFFECTIVE]:
+        r1, r2 = r_eff, r_eff
+    return capillary_force(lint[MODEL], lint[OVERLAP], gap, volume, r_eff, r1, r2, lpar[GAMMA], lpar[THETA])
+
+
+@njit(cache=True, inline="always")
+def _rupture_gap(ri, rj, volume, lpar, lint):
+    """Rupture distance s_c(V_b) [m] of the dialect's criterion (with its cap)."""
+    r_eff = effective_radius(ri, rj, lint[CONVENTION])
+    return rupture_gap_capped(lint[RUPTURE], volume, lpar[THETA], r_eff, ri, rj, lpar[CAP_RATIO])
+
+
 @njit(cache=True)
 def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
-                tension, friction, shift):
+                tension, friction, shift, bridge, event, lpar, lint):
     """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
 
     Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
     tuple, which would cost an atomic operation per access."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
+    events = 0
     for i in range(i0, i1):
-        _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                     gt_t, mu_t, f, tq, dt, tension, friction, shift)
+        events += _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t,
+                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint)
+    return events
 
 
 @njit(cache=True, inline="always")
 def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                 gt_t, mu_t, f, tq, dt, tension, friction, shift):
+                 gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint):
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
     vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
     wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
     si = species[i]
+    events = 0
     for k in range(start[i], start[i + 1]):
         j = partner[k]
         d0 = x0 - pos[j, 0]
@@ -72,6 +96,23 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                     xi[k, 0] = 0.0
                     xi[k, 1] = 0.0
                     xi[k, 2] = 0.0
+            if bridge is not None:
+                volume = bridge[k]
+                if volume > 0.0 and event[k] != BREAK:
+                    dist = math.sqrt(dist2)
+                    gap = dist - rsum
+                    rj = radius[j]
+                    if gap >= _rupture_gap(ri, rj, volume, lpar, lint):
+                        event[k] = BREAK
+                        events += 1
+                    else:
+                        fc = _bridge_force(ri, rj, gap, volume, lpar, lint) / dist
+                        f[i, 0] -= fc * d0
+                        f[i, 1] -= fc * d1
+                        f[i, 2] -= fc * d2
+                        f[j, 0] += fc * d0
+                        f[j, 1] += fc * d1
+                        f[j, 2] += fc * d2
             continue
         dist = math.sqrt(dist2)
         inv = 1.0 / dist
@@ -90,6 +131,16 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
         sj = species[j]
         fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
         F0, F1, F2 = fn * n0, fn * n1, fn * n2
+        if bridge is not None:
+            volume = bridge[k]
+            if volume > 0.0:
+                fc = _bridge_force(ri, radius[j], -overlap, volume, lpar, lint)
+                F0 -= fc * n0
+                F1 -= fc * n1
+                F2 -= fc * n2
+            elif not touch[k]:
+                event[k] = FORM
+                events += 1
         touch[k] = 1
         if friction:
             t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt,
@@ -113,32 +164,38 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
         f[j, 0] -= F0
         f[j, 1] -= F1
         f[j, 2] -= F2
+    return events
 
 
 @njit(cache=True)
-def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction):
+def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
+                wall_event, lpar, lint):
     """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall)."""
     kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
     velocity, spin, wall_species, near, touch, xi = (walls.velocity, walls.spin, walls.species, walls.near,
                                                      walls.touch, walls.xi)
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
+    events = 0
     for i in range(i0, i1):
         if near[i] != 0:
-            _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside,
-                         velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt,
-                         tension, friction)
+            events += _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside,
+                                   velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq,
+                                   dt, tension, friction, wall_bridge, wall_event, lpar, lint)
+    return events
 
 
 @njit(cache=True, inline="always")
 def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, velocity,
                  spin, wall_species, near_mask, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt, tension,
-                 friction):
+                 friction, wall_bridge, wall_event, lpar, lint):
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
     si = species[i]
     near = near_mask[i]
-    if near == 0:
-        return
+    events = 0
+    wet = False
+    if wall_bridge is not None:
+        wet = wall_bridge.shape[1] > 0
     for w in range(kind.shape[0]):
         if not (near >> w) & 1:
             continue
@@ -150,6 +207,17 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
                 xi[i, w, 0] = 0.0
                 xi[i, w, 1] = 0.0
                 xi[i, w, 2] = 0.0
+            if wet:
+                volume = wall_bridge[i, w]
+                if volume > 0.0 and wall_event[i, w] != BREAK:
+                    if -overlap >= _rupture_gap(ri, math.inf, volume, lpar, lint):
+                        wall_event[i, w] = BREAK
+                        events += 1
+                    else:
+                        fc = _bridge_force(ri, math.inf, -overlap, volume, lpar, lint)
+                        f[i, 0] -= fc * n0
+                        f[i, 1] -= fc * n1
+                        f[i, 2] -= fc * n2
             continue
         a = ri - overlap
         u0, u1, u2 = wall_surface_velocity(point, direction, velocity, spin, w, x0 - a * n0, x1 - a * n1, x2 - a * n2)
@@ -162,6 +230,16 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
         sw = wall_species[w]
         fn = linear_spring_dashpot(overlap, vn, kn_t[si, sw], gn_t[si, sw], tension)
         F0, F1, F2 = fn * n0, fn * n1, fn * n2
+        if wet:
+            volume = wall_bridge[i, w]
+            if volume > 0.0:
+                fc = _bridge_force(ri, math.inf, -overlap, volume, lpar, lint)
+                F0 -= fc * n0
+                F1 -= fc * n1
+                F2 -= fc * n2
+            elif not touch[i, w]:
+                wall_event[i, w] = FORM
+                events += 1
         touch[i, w] = 1
         if friction:
             t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i], w,
@@ -175,11 +253,14 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
         f[i, 0] += F0
         f[i, 1] += F1
         f[i, 2] += F2
+    return events
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, shift):
-    """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]."""
+def force_pass(P, F, NL, T, params, walls, shift, bridge, event, lpar, lint, counts, wall_bridge, wall_event):
+    """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]; in a wet scene
+    (the liquid arguments are not None) also capillary forces, with the formations and ruptures found by
+    chunk c counted in counts[c]."""
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
@@ -200,11 +281,13 @@ def force_pass(P, F, NL, T, params, walls, shift):
                 tq[i, 0] = 0.0
                 tq[i, 1] = 0.0
                 tq[i, 2] = 0.0
-        _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image, touch, xi,
-                    T, f, tq, dt, tension, friction, shift)
+        found = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
+                            touch, xi, T, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint)
         if walls is not None:
-            _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq, dt,
-                        tension, friction)
+            found += _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq, dt,
+                                 tension, friction, wall_bridge, wall_event, lpar, lint)
+        if counts is not None:
+            counts[c] = found
 
 
 @njit(cache=True, parallel=True)
@@ -259,7 +342,7 @@ def kick(P, F, params, drift, max_disp2):
 
 
 @njit(cache=True)
-def _permute_particles(P, walls, S, order):
+def _permute_particles(P, walls, liquid, S, order):
     permute_rows(P.pos, order, S.v3)
     permute_rows(P.vel, order, S.v3)
     permute_rows(P.omega, order, S.v3)
@@ -272,6 +355,11 @@ def _permute_particles(P, walls, S, order):
         permute_rows(walls.near, order, S.i64)
         permute_rows(walls.touch, order, S.w1)
         permute_rows(walls.xi, order, S.w3)
+    if liquid is not None:
+        permute_rows(liquid.film, order, S.v1)
+        if liquid.wall_bridge.shape[1] > 0:
+            permute_rows(liquid.wall_bridge, order, S.w3f)
+            permute_rows(liquid.wall_event, order, S.w1)
 
 
 @njit(cache=True)
@@ -291,7 +379,7 @@ def _balance_chunks(NL, bounds):
 
 
 @njit(cache=True)
-def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
+def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
     """Neighbour rebuild: wrap periodic centres, (every few builds) re-sort the particles along the
     cells, build the new half list, carry the contact history over. Returns a status code; on
     GROW_* nothing is lost and the caller grows the arrays and calls again."""
@@ -306,18 +394,20 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
         for k in range(n):
             grid.order[k] = grid.items[k]
             grid.new_of_old[grid.items[k]] = k
-        _permute_particles(P, walls, S, grid.order)
+        _permute_particles(P, walls, liquid, S, grid.order)
         permute_rows(grid.cell_of, grid.order, S.i64)
         for k in range(n):
             grid.items[k] = k
     n_pairs = build_pairs(P.pos, P.radius, params[REACH], grid, periodic, NS.start, NS.j, NS.image)
     if n_pairs < 0:
         if reorder:
-            _permute_particles(P, walls, S, grid.new_of_old)
+            _permute_particles(P, walls, liquid, S, grid.new_of_old)
         counters[NEEDED_PAIRS] = -n_pairs
         return GROW_PAIRS
     lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, params[FRICTION] != 0.0)
     copy_list(NS, NL, n_pairs)
+    if liquid is not None:
+        build_reverse_index(NL, n_pairs)
     for i in range(n):
         P.pos_at_build[i, 0] = P.pos[i, 0]
         P.pos_at_build[i, 1] = P.pos[i, 1]
@@ -333,7 +423,20 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic):
 
 
 @njit(cache=True)
-def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, shift):
+def forces_and_events(P, F, NL, T, params, walls, shift, liquid):
+    """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
+    if liquid is None:
+        force_pass(P, F, NL, T, params, walls, shift, None, None, None, None, None, None, None)
+    else:
+        force_pass(P, F, NL, T, params, walls, shift, NL.bridge, NL.event, liquid.lpar, liquid.lint,
+                   liquid.counts, liquid.wall_bridge, liquid.wall_event)
+        if liquid.counts.sum() > 0:
+            event_pass(P.radius, NL, liquid)
+
+
+@njit(cache=True)
+def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, shift,
+              liquid):
     """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
     half_skin = 0.5 * params[SKIN]
@@ -346,20 +449,20 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
                 moved += move_walls(walls, params[DT])
             rebuild_now = moved > half_skin
         if rebuild_now:
-            status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
+            status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
             if status != OK:
                 return step, status
-        force_pass(P, F, NL, T, params, walls, shift)
+        forces_and_events(P, F, NL, T, params, walls, shift, liquid)
         kick(P, F, params, False, max_disp2)
         counters[STEPS] += 1
     return n_steps, OK
 
 
 @njit(cache=True)
-def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, evaluate):
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, liquid, evaluate):
     """First neighbour build and (with ``evaluate``) force evaluation before the first step; a restart
     brings its forces from the saved state instead, so its springs are not incremented twice."""
-    status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic)
+    status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
     if status == OK and evaluate:
-        force_pass(P, F, NL, T, params, walls, shift)
+        forces_and_events(P, F, NL, T, params, walls, shift, liquid)
     return status

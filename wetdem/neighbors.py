@@ -23,7 +23,7 @@ Grid = namedtuple("Grid", [
     "size",         # (3,) m, cell edge per axis
 ])
 
-Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3"])
+Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3", "w3f"])
 
 
 def make_grid(n, cell_capacity):
@@ -34,7 +34,7 @@ def make_grid(n, cell_capacity):
 
 def make_scratch(n, n_walls):
     return Scratch(np.zeros((n, 3)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int32),
-                   np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)))
+                   np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)), np.zeros((n, n_walls)))
 
 
 @njit(cache=True)
@@ -185,26 +185,38 @@ def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
 
 @njit(cache=True)
 def carry_history(old, new, n_new, new_of_old, reorder, friction):
-    """Copy the contact history of every touching pair of the old list into the new list.
+    """Copy the history of every touching or bridged pair of the old list into the new list.
 
     Pair indices are mapped through the re-sort (``new_of_old``); a pair whose order flips (i > j)
-    gets its antisymmetric history (the tangential spring ξ) negated. Returns the number of touching
-    pairs that the new list lacks (0 unless the skin logic is broken)."""
+    gets its antisymmetric history (the tangential spring ξ) negated and its two bridge shares
+    swapped. Returns the number of touching or bridged pairs that the new list lacks (0 unless the
+    reach is broken; the caller stops the run rather than lose a contact or its liquid)."""
     n = old.start.shape[0] - 1
+    old_touch, old_j, old_xi, old_bridge, old_share = old.touch, old.j, old.xi, old.bridge, old.share
+    new_touch, new_j, new_start, new_xi, new_bridge, new_share = (new.touch, new.j, new.start, new.xi,
+                                                                 new.bridge, new.share)
+    wet = old_bridge.shape[0] > 0
     for k in range(n_new):
-        new.touch[k] = 0
+        new_touch[k] = 0
     if friction:
         for k in range(n_new):
-            new.xi[k, 0] = 0.0
-            new.xi[k, 1] = 0.0
-            new.xi[k, 2] = 0.0
+            new_xi[k, 0] = 0.0
+            new_xi[k, 1] = 0.0
+            new_xi[k, 2] = 0.0
+    if wet:
+        for k in range(n_new):
+            new_bridge[k] = 0.0
+            new_share[k, 0] = 0.0
+            new_share[k, 1] = 0.0
+            new.event[k] = 0
     lost = 0
     for i_old in range(n):
         for k in range(old.start[i_old], old.start[i_old + 1]):
-            if not old.touch[k]:
+            bridged = wet and old_bridge[k] > 0.0
+            if not old_touch[k] and not bridged:
                 continue
             i = i_old
-            j = np.int64(old.j[k])
+            j = np.int64(old_j[k])
             if reorder:
                 i = new_of_old[i]
                 j = new_of_old[j]
@@ -213,18 +225,23 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction):
                 i, j = j, i
                 sign = -1.0
             found = -1
-            for kk in range(new.start[i], new.start[i + 1]):
-                if new.j[kk] == j:
+            for kk in range(new_start[i], new_start[i + 1]):
+                if new_j[kk] == j:
                     found = kk
                     break
             if found < 0:
                 lost += 1
                 continue
-            new.touch[found] = 1
+            new_touch[found] = old_touch[k]
             if friction:
-                new.xi[found, 0] = sign * old.xi[k, 0]
-                new.xi[found, 1] = sign * old.xi[k, 1]
-                new.xi[found, 2] = sign * old.xi[k, 2]
+                new_xi[found, 0] = sign * old_xi[k, 0]
+                new_xi[found, 1] = sign * old_xi[k, 1]
+                new_xi[found, 2] = sign * old_xi[k, 2]
+            if bridged:
+                new_bridge[found] = old_bridge[k]
+                first = 0 if sign > 0.0 else 1
+                new_share[found, 0] = old_share[k, first]
+                new_share[found, 1] = old_share[k, 1 - first]
     return lost
 
 
@@ -241,6 +258,32 @@ def copy_list(src, dst, n_pairs):
         dst.xi[k, 0] = src.xi[k, 0]
         dst.xi[k, 1] = src.xi[k, 1]
         dst.xi[k, 2] = src.xi[k, 2]
+    for k in range(min(n_pairs, src.bridge.shape[0])):
+        dst.bridge[k] = src.bridge[k]
+        dst.share[k, 0] = src.share[k, 0]
+        dst.share[k, 1] = src.share[k, 1]
+        dst.event[k] = src.event[k]
+
+
+@njit(cache=True)
+def build_reverse_index(nl, n_pairs):
+    """For each particle p, the pairs in which it is j (CSR ``rev_start``/``rev_k``), so that liquid
+    rules can visit every bridge of a particle."""
+    n = nl.start.shape[0] - 1
+    rev_start, rev_k, partner = nl.rev_start, nl.rev_k, nl.j
+    for p in range(n + 1):
+        rev_start[p] = 0
+    for k in range(n_pairs):
+        rev_start[partner[k] + 1] += 1
+    for p in range(n):
+        rev_start[p + 1] += rev_start[p]
+    for k in range(n_pairs):
+        p = partner[k]
+        rev_k[rev_start[p]] = k
+        rev_start[p] += 1
+    for p in range(n, 0, -1):
+        rev_start[p] = rev_start[p - 1]
+    rev_start[0] = 0
 
 
 @njit(cache=True)

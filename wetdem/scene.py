@@ -97,8 +97,38 @@ SCHEMA = Table({
         "normal": Key("choice", doc="normal contact law", default="linear", choices=("linear", "none")),
         "tangential": Key("choice", doc="tangential law; auto = coulomb unless every friction is 0",
                           default="auto", choices=("auto", "coulomb", "none")),
-        "normal_tension": Key("bool", doc="the viscous normal force may pull (false: f_n clipped at 0)",
-                              default=True),
+        "normal_tension": Key("bool", doc="the viscous normal force may pull (false: f_n clipped at 0); "
+                              "auto: the liquid dialect's choice (true when dry)", default="auto", auto=True),
+    }),
+    "liquid": Table({
+        "mode": Key("choice", doc="none: dry; fixed: every first contact gets a bridge of bridge_volume, no "
+                    "films; migration: films on the particles feed the bridges", default="none",
+                    choices=("none", "fixed", "migration")),
+        "dialect": Key("choice", doc="conventions preset (wetdem.dialects)", default="wetdem",
+                       choices=("wetdem", "mercurydpm", "yade", "liggghts")),
+        "model": Key("choice", doc="capillary force law (wetdem.capillary)", default="willett-analytic",
+                     choices=("none", "willett-numeric", "willett-analytic", "rabinovich", "lambert", "weigert",
+                              "soulie")),
+        "surface_tension": Key("float", "N/m", "liquid surface tension", 0.0206, positive=True),
+        "contact_angle_deg": Key("float", "deg", "contact angle θ, in [0, 90)", 20.0, low=0.0, high=89.999),
+        "bridge_volume": Key("float", "m^3", "fixed mode: volume of every bridge", positive=True),
+        "film_volume": Key("float", "m^3", "migration: initial film volume per particle", low=0.0),
+        "water_content": Key("float", "1", "migration: initial film as liquid volume per solid volume "
+                             "(instead of film_volume)", low=0.0),
+        "max_bridge_volume": Key("float", "m^3", "V_max: largest bridge (migration)", positive=True),
+        "min_film_volume": Key("float", "m^3", "V_min: residual film never shared", 0.0, low=0.0),
+        "rupture": Key("choice", doc="rupture distance; auto: the dialect's", default="auto",
+                       choices=("auto", "lian", "willett-15")),
+        "formation": Key("choice", doc="formation rule; auto: the dialect's", default="auto",
+                         choices=("auto", "equal-split", "whole-film", "film-fraction")),
+        "formation_order": Key("choice", doc="batched or sequential; auto: the dialect's", default="auto",
+                               choices=("auto", "batched", "sequential")),
+        "rupture_rule": Key("choice", doc="where a ruptured bridge's liquid goes; auto: the dialect's",
+                            default="auto", choices=("auto", "to-films", "own-share", "to-bridges", "fill-deficits",
+                                                     "proportional-exchange")),
+        "bridge_fraction": Key("float", "1", "to-bridges: fraction χ of each half spread over the other bridges; "
+                               "auto: the dialect's", "auto", low=0.0, high=1.0, auto=True),
+        "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False),
     }),
     "material": MATERIAL,
     "species": TableList(MATERIAL, "several materials; replaces [material]"),
@@ -366,6 +396,11 @@ def _check_consistency(d, base_dir):
                              "must not be the zero vector", vec)
 
 
+def _check_liquid(d):
+    from .liquid import check_liquid_table
+    check_liquid_table(d)
+
+
 def load_scene(source, overrides=None):
     """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys."""
     if isinstance(source, Scene):
@@ -389,4 +424,5 @@ def load_scene(source, overrides=None):
         _apply_override(data, dotted, value)
     resolved = _resolve_table("", SCHEMA, data)
     _check_consistency(resolved, base_dir)
+    _check_liquid(resolved)
     return Scene(resolved, name, base_dir, overrides)

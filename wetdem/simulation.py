@@ -12,6 +12,7 @@ from .errors import SceneError, SimulationError
 from .generate import generate
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
+from .liquid import largest_rupture_distance, make_liquid
 from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
 from .species import pair_tables, shortest_contact_time
@@ -86,7 +87,10 @@ class ParticleView:
 
     @property
     def film_volumes(self):
-        return np.zeros(len(self))
+        """Film volume on each particle [m³] (zeros in a dry or fixed-volume scene)."""
+        if self._sim.liquid is None:
+            return np.zeros(len(self))
+        return self._user(self._sim.liquid.film)
 
 
 def _initial_particles(scene, species_index):
@@ -161,7 +165,8 @@ class Simulation:
             self.tables = self.tables._replace(kn=0.0 * self.tables.kn, gn=0.0 * self.tables.gn)
         skin = sim_t["skin"]
         self.skin = 0.2 * float(np.mean(radii)) if skin == "auto" else skin
-        self.interaction_range = interaction_range(self.models, self.scene)
+        self.interaction_range = max(interaction_range(self.models, self.scene),
+                                     largest_rupture_distance(self.scene, radii))
         reach = self.skin + self.interaction_range
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)
@@ -171,7 +176,7 @@ class Simulation:
         self.params[engine.SKIN] = self.skin
         self.params[engine.REACH] = reach
         self.params[engine.CELL] = cell
-        self.params[engine.TENSION] = float(self.scene["contact"]["normal_tension"])
+        self.params[engine.TENSION] = float(self._normal_tension())
         self.params[engine.FRICTION] = float(self.friction)
         self.params[engine.ROTATE] = float(self.friction)
         self.params[engine.SORT_INTERVAL] = sim_t["sort_interval"]
@@ -183,8 +188,11 @@ class Simulation:
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list))
         capacity = 8 * n + 64
-        self.NL = empty_neighbor_list(n, capacity, self.friction)
-        self.NS = empty_neighbor_list(n, capacity, self.friction)
+        self.liquid = make_liquid(self.scene, radii, chunks, len(self.wall_list))
+        self.wet = self.liquid is not None
+        self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
+        self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
+        self._warn_validity(radii)
         self.step_count = 0
         self.start_time = 0.0
         saved_forces = None
@@ -204,6 +212,27 @@ class Simulation:
         if choice == "coulomb":
             return True
         return bool(np.any(self.tables.mu > 0.0))
+
+    def _normal_tension(self):
+        choice = self.scene["contact"]["normal_tension"]
+        if choice != "auto":
+            return choice
+        if self.scene["liquid"]["mode"] == "none":
+            return True
+        from .dialects import get_dialect
+        return get_dialect(self.scene["liquid"]["dialect"]).normal_tension
+
+    def _warn_validity(self, radii):
+        """Warn once when the scene's bridges leave the force law's published validity range."""
+        table = self.scene["liquid"]
+        if not self.wet:
+            return
+        import warnings
+        from .capillary import validity_warnings
+        volume = table["bridge_volume"] if table["mode"] == "fixed" else table["max_bridge_volume"]
+        if volume:
+            for text in validity_warnings(table["model"], volume, float(np.min(radii)), table["contact_angle_deg"]):
+                warnings.warn(f"liquid.model: {text}", stacklevel=3)
 
     def _periodic(self):
         geo = self.scene["geometry"]
@@ -235,12 +264,16 @@ class Simulation:
         capacity = int(needed * 1.3) + 64
         for name in ("NL", "NS"):
             old = getattr(self, name)
-            new = empty_neighbor_list(len(old.start) - 1, capacity, self.friction)
+            new = empty_neighbor_list(len(old.start) - 1, capacity, self.friction, self.wet)
             m = min(len(old.j), capacity)
             new.start[:] = old.start
             new.j[:m], new.image[:m], new.touch[:m] = old.j[:m], old.image[:m], old.touch[:m]
             if self.friction:
                 new.xi[:m] = old.xi[:m]
+            if self.wet:
+                new.bridge[:m], new.share[:m], new.event[:m] = old.bridge[:m], old.share[:m], old.event[:m]
+                new.rev_start[:] = old.rev_start
+                new.rev_k[:m] = old.rev_k[:m]
             setattr(self, name, new)
 
     def _check_status(self, status):
@@ -248,8 +281,8 @@ class Simulation:
             self._grow(self.counters[engine.NEEDED_PAIRS])
             return True
         if status == engine.LOST_CONTACT:
-            raise SimulationError(f"{self.counters[engine.LOST]} touching pairs were missing after a neighbour "
-                                  "rebuild (skin too small for this motion?)")
+            raise SimulationError(f"{self.counters[engine.LOST]} touching or bridged pairs were missing after a "
+                                  "neighbour rebuild; stopping rather than lose a contact or its liquid")
         return False
 
     def _prime(self, saved_forces=None):
@@ -257,7 +290,7 @@ class Simulation:
         were, so that a restart continues the same trajectory)."""
         while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
                                               self.tables, self.params, self.counters, self.walls,
-                                              self.periodic, self.shift, saved_forces is None)):
+                                              self.periodic, self.shift, self.liquid, saved_forces is None)):
             pass
         if saved_forces is not None:
             self.F.force[:] = 0.0
@@ -281,7 +314,7 @@ class Simulation:
         while n_steps > 0:
             done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
                                             self.scratch, self.tables, self.params, self.counters,
-                                            self.max_disp2, self.walls, self.periodic, self.shift)
+                                            self.max_disp2, self.walls, self.periodic, self.shift, self.liquid)
             self.step_count += done
             n_steps -= done
             pending = self._check_status(status)
@@ -358,12 +391,20 @@ class Simulation:
         return 0 if self.walls is None else int(self.walls.touch.sum())
 
     def n_bridges(self):
-        """Capillary bridges (touching or stretched); none in a dry scene."""
-        return 0
+        """Capillary bridges (touching or stretched), particle-particle and particle-wall."""
+        if not self.wet:
+            return 0
+        n_pairs = self.NL.start[-1]
+        return int(np.count_nonzero(self.NL.bridge[:n_pairs] > 0.0)
+                   + np.count_nonzero(self.liquid.wall_bridge > 0.0))
 
     def liquid_balance(self):
-        """Liquid in films, in bridges and in total [m³] (a dry scene holds none)."""
-        return {"film": 0.0, "bridge": 0.0, "total": 0.0}
+        """Liquid in films, in bridges (particle-particle and particle-wall) and in total [m³]."""
+        if not self.wet:
+            return {"film": 0.0, "bridge": 0.0, "total": 0.0}
+        film = float(self.liquid.film.sum())
+        bridge = float(self.NL.bridge[:self.NL.start[-1]].sum() + self.liquid.wall_bridge.sum())
+        return {"film": film, "bridge": bridge, "total": film + bridge}
 
     def contact_pairs(self):
         """(M, 2) user indices of the touching pairs and their tangential springs (M, 3) [m]."""

@@ -31,6 +31,11 @@ NeighborList = namedtuple("NeighborList", [
     "image",          # (cap,) int8, periodic image code of j as seen from i (13 = no shift)
     "touch",          # (cap,) uint8, 1 while the pair is in mechanical contact
     "xi",             # (cap, 3) m, tangential spring (contact history); (0, 3) without friction
+    "bridge",         # (cap,) m^3, capillary bridge volume (0: no bridge); (0,) in a dry scene
+    "share",          # (cap, 2) m^3, what i and j gave to the bridge (own-share rupture); (0, 2) dry
+    "event",          # (cap,) uint8, formation (1) / rupture (2) found by the force pass; (0,) dry
+    "rev_start",      # (N + 1,) int64, CSR offsets of the pairs in which a particle is j; (1,) dry
+    "rev_k",          # (cap,) int64, those pairs' indices; (0,) dry
 ])
 
 Walls = namedtuple("Walls", [
@@ -72,11 +77,17 @@ def image_shift_table(length):
     return shift
 
 
-def empty_neighbor_list(n, capacity, friction):
+def empty_neighbor_list(n, capacity, friction, wet=False):
+    wet_capacity = capacity if wet else 0
     return NeighborList(
         start=np.zeros(n + 1, np.int64),
         j=np.zeros(capacity, np.int32),
         image=np.full(capacity, NO_IMAGE, np.int8),
         touch=np.zeros(capacity, np.uint8),
         xi=np.zeros((capacity if friction else 0, 3)),
+        bridge=np.zeros(wet_capacity),
+        share=np.zeros((wet_capacity, 2)),
+        event=np.zeros(wet_capacity, np.uint8),
+        rev_start=np.zeros(n + 1 if wet else 1, np.int64),
+        rev_k=np.zeros(wet_capacity, np.int64),
     )

@@ -1,0 +1,359 @@
+"""Liquid: films on the particles, bridges on the contacts, and the serial event pass that moves liquid
+between them when bridges form and rupture (DESIGN 2.3).
+
+The force pass only *finds* events: a pair that starts touching without a bridge is flagged for
+formation, a bridge whose gap reaches its rupture distance s_c(V_b) for rupture. The event pass then
+applies them serially in sorted pair order (the order of the half list), so a run is deterministic
+for a given thread count. Batched rules compute every particle's offer from the films at the start
+of the pass (order-independent within a step); every operation moves volume from one array to another,
+so Σ films + Σ bridges (+ wall bridges) is conserved to round-off.
+
+Formation rules
+- ``equal-split``: particle p offers (V_f,p − V_min) split equally over the n_p bridges it forms in this
+  step; if the two offers exceed V_max both are scaled down proportionally.
+- ``whole-film``: the same with V_min = 0 (the whole film is shared out; MercuryDPM, with
+  ``formation_order = "sequential"``: each formation in pair order takes the whole current films).
+- ``film-fraction``: the bridge takes the fraction φ of each film (LIGGGHTS easo: φ = 0.05), capped.
+Rupture rules
+- ``to-films``: half of V_b to each particle's film.
+- ``own-share``: each particle gets back V_b in proportion to what it gave.
+- ``to-bridges``: of each half, the fraction χ is spread equally over that particle's other bridges
+  (each up to V_max); the rest and any excess go to its film (MercuryDPM with χ = 1).
+- ``fill-deficits``: the half goes to the film, then the film above V_min is pushed into the particle's
+  remaining bridges in proportion to their room up to V_max (YADE).
+- ``proportional-exchange``: V_b goes back in proportion to the particles' volumes r³ (LIGGGHTS:
+  equal liquid content).
+In fixed-volume mode every first contact gets a bridge of V_b and no film is tracked: a rupture
+removes the bridge's liquid (the balance counts bridge liquid only).
+"""
+from collections import namedtuple
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import capillary
+from .dialects import get_dialect
+from .errors import SceneError
+
+Liquid = namedtuple("Liquid", [
+    "film",          # (N,) m^3, film volume on each particle (stored order)
+    "lpar",          # float64 parameters, indices below
+    "lint",          # int64 switches, indices below
+    "counts",        # (C,) int64, events found by each force chunk in this step
+    "n_form",        # (N,) int64 scratch: formations of each particle in this pass
+    "film_start",    # (N,) m^3 scratch: films at the start of the pass
+    "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 unless liquid.wet_walls)
+    "wall_event",    # (N, W) uint8
+    "slots_k",       # (64,) int64 scratch: the bridges of one particle
+    "slots_room",    # (64,) m^3 scratch: their room to V_max
+])
+
+# lpar
+GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR = range(9)
+N_LPAR = 9
+# lint
+MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE = range(9)
+N_LINT = 9
+
+FIXED, MIGRATION = 1, 2
+FORMATION_IDS = {"equal-split": 0, "whole-film": 1, "film-fraction": 2}
+ORDER_IDS = {"batched": 0, "sequential": 1}
+RUPTURE_RULE_IDS = {"to-films": 0, "own-share": 1, "to-bridges": 2, "fill-deficits": 3, "proportional-exchange": 4}
+FORM, BREAK = 1, 2
+
+
+def resolved_switches(liquid_table):
+    """The scene's liquid switches with every "auto" replaced by the dialect's choice."""
+    dialect = get_dialect(liquid_table["dialect"])
+    out = dict(liquid_table)
+    auto = {"rupture": dialect.rupture_criterion, "formation": dialect.formation_rule,
+            "formation_order": dialect.formation_order, "rupture_rule": dialect.rupture_rule,
+            "bridge_fraction": dialect.rupture_bridge_fraction}
+    for key, value in auto.items():
+        if out[key] == "auto":
+            out[key] = value
+    return out, dialect
+
+
+def make_liquid(scene, radii, n_chunks, n_walls):
+    """Liquid arrays for a wet scene (films from film_volume or water_content), or None when dry."""
+    table = scene["liquid"]
+    if table["mode"] == "none":
+        return None
+    sw, dialect = resolved_switches(table)
+    lpar = np.zeros(N_LPAR)
+    lint = np.zeros(N_LINT, np.int64)
+    lpar[GAMMA] = table["surface_tension"]
+    lpar[THETA] = math.radians(table["contact_angle_deg"])
+    lpar[FIXED_VOLUME] = table["bridge_volume"] or 0.0
+    lpar[V_MAX] = table["max_bridge_volume"] or 0.0
+    lpar[V_MIN] = table["min_film_volume"]
+    lpar[CHI] = sw["bridge_fraction"]
+    lpar[CAP_RATIO] = dialect.rupture_cap_ratio or 0.0
+    lpar[FILM_FRACTION] = dialect.bridge_volume_fraction or 0.0
+    lpar[V_MAX_FACTOR] = dialect.max_bridge_volume_factor or 0.0
+    lint[MODE] = FIXED if table["mode"] == "fixed" else MIGRATION
+    lint[MODEL] = capillary.MODEL_IDS[table["model"]]
+    lint[OVERLAP] = dialect.overlap_mode_id
+    lint[CONVENTION] = dialect.radius_convention_id
+    lint[RUPTURE] = capillary.RUPTURE_IDS[sw["rupture"]]
+    lint[FORMATION] = FORMATION_IDS[sw["formation"]]
+    lint[ORDER] = ORDER_IDS[sw["formation_order"]]
+    lint[RUPTURE_RULE] = RUPTURE_RULE_IDS[sw["rupture_rule"]]
+    lint[SOULIE_EFFECTIVE] = int(dialect.soulie_effective_radius)
+    n = len(radii)
+    film = np.zeros(n)
+    if lint[MODE] == MIGRATION:
+        if table["water_content"] is not None:
+            film = table["water_content"] * 4.0 / 3.0 * math.pi * radii ** 3
+        else:
+            film = np.full(n, table["film_volume"] or 0.0)
+    walls = n_walls if table["wet_walls"] else 0
+    return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros(n_chunks, np.int64),
+                  n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
+                  wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
+                  slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64))
+
+
+def largest_rupture_distance(scene, radii):
+    """The largest s_c any bridge of the scene can reach [m] (its volume is at most V_max, or V_b in
+    fixed mode): the neighbour reach must cover it so that no stretched bridge leaves the list."""
+    table = scene["liquid"]
+    if table["mode"] == "none":
+        return 0.0
+    sw, dialect = resolved_switches(table)
+    r_small, r_big = float(np.min(radii)), float(np.max(radii))
+    if table["mode"] == "fixed":
+        volume = table["bridge_volume"]
+    elif dialect.max_bridge_volume_factor:
+        volume = dialect.max_bridge_volume_factor * r_big ** 3
+    else:
+        volume = table["max_bridge_volume"]
+    theta = math.radians(table["contact_angle_deg"])
+    # the smallest effective radius gives the largest willett-15 distance (wall with R = r included)
+    return float(capillary.rupture_gap(capillary.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
+
+
+def check_liquid_table(scene):
+    """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key)."""
+    table = scene["liquid"]
+    mode = table["mode"]
+    if mode == "none":
+        return
+    if mode == "fixed" and not table["bridge_volume"]:
+        raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
+    if mode == "migration":
+        if table["film_volume"] is not None and table["water_content"] is not None:
+            raise SceneError("liquid.water_content", "give either film_volume or water_content, not both")
+        if table["film_volume"] is None and table["water_content"] is None:
+            raise SceneError("liquid.film_volume", "migration mode needs film_volume [m^3] or water_content [1]")
+        sw, dialect = resolved_switches(table)
+        if not dialect.max_bridge_volume_factor and not table["max_bridge_volume"]:
+            raise SceneError("liquid.max_bridge_volume", "must be > 0 [m^3] in migration mode",
+                             table["max_bridge_volume"])
+
+
+@njit(cache=True)
+def _bridge_cap(lpar, ri, rj):
+    factor = lpar[V_MAX_FACTOR]
+    if factor > 0.0:
+        r = min(ri, rj)
+        return factor * r * r * r
+    return lpar[V_MAX]
+
+
+@njit(cache=True)
+def _owner(start, k):
+    """The i of pair k: the CSR row that holds it (binary search in the offsets)."""
+    lo = 0
+    hi = start.shape[0] - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if start[mid] <= k:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _collect_bridges(p, skip, nl, radius, lpar, slots_k, slots_room):
+    """p's bridges other than ``skip`` that are not rupturing in this pass, with their room to V_max.
+    Returns how many were collected (at most len(slots_k); further ones are left alone)."""
+    start, partner, bridge, event = nl.start, nl.j, nl.bridge, nl.event
+    count = 0
+    for side in range(2):
+        lo = start[p] if side == 0 else nl.rev_start[p]
+        hi = start[p + 1] if side == 0 else nl.rev_start[p + 1]
+        for m in range(lo, hi):
+            k = m if side == 0 else nl.rev_k[m]
+            if k == skip or bridge[k] <= 0.0 or event[k] == BREAK or count == slots_k.shape[0]:
+                continue
+            other = partner[k] if side == 0 else _owner(start, k)
+            slots_k[count] = k
+            slots_room[count] = max(_bridge_cap(lpar, radius[p], radius[other]) - bridge[k], 0.0)
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def _spread(amount, count, slots_k, slots_room, bridge, by_room):
+    """Give ``amount`` to the collected bridges, each at most its room: in equal parts, or in
+    proportion to the rooms (``by_room``). Returns what did not fit."""
+    if count == 0 or amount <= 0.0:
+        return amount
+    total_room = 0.0
+    for m in range(count):
+        total_room += slots_room[m]
+    given = 0.0
+    for m in range(count):
+        if by_room:
+            g = slots_room[m] if amount >= total_room else amount * slots_room[m] / total_room
+        else:
+            g = min(amount / count, slots_room[m])
+        bridge[slots_k[m]] += g
+        given += g
+    return amount - given
+
+
+@njit(cache=True)
+def _return_liquid(p, half, k, nl, film, radius, lpar, rule, slots_k, slots_room):
+    """Particle p's part ``half`` of ruptured bridge k goes back by the rupture ``rule``."""
+    if rule == RUPTURE_RULE_IDS_TO_BRIDGES:
+        chi = lpar[CHI]
+        count = _collect_bridges(p, k, nl, radius, lpar, slots_k, slots_room)
+        left = _spread(chi * half, count, slots_k, slots_room, nl.bridge, False)
+        film[p] += left + (1.0 - chi) * half
+    elif rule == RUPTURE_RULE_IDS_FILL_DEFICITS:
+        film[p] += half
+        spare = film[p] - lpar[V_MIN]
+        if spare > 0.0:
+            count = _collect_bridges(p, k, nl, radius, lpar, slots_k, slots_room)
+            left = _spread(spare, count, slots_k, slots_room, nl.bridge, True)
+            film[p] -= spare - left
+    else:
+        film[p] += half
+
+
+RUPTURE_RULE_IDS_TO_BRIDGES = RUPTURE_RULE_IDS["to-bridges"]
+RUPTURE_RULE_IDS_FILL_DEFICITS = RUPTURE_RULE_IDS["fill-deficits"]
+RULE_OWN_SHARE = RUPTURE_RULE_IDS["own-share"]
+RULE_PROPORTIONAL = RUPTURE_RULE_IDS["proportional-exchange"]
+FORM_EQUAL, FORM_WHOLE, FORM_FRACTION = 0, 1, 2
+
+
+@njit(cache=True)
+def _offer(film_now, film0, n_new, rule, sequential, lpar):
+    """What a particle gives to one new bridge (before the V_max cap)."""
+    base = film_now if sequential else film0
+    if rule == FORM_EQUAL:
+        avail = max(base - lpar[V_MIN], 0.0)
+    elif rule == FORM_WHOLE:
+        avail = max(base, 0.0)
+    else:
+        avail = lpar[FILM_FRACTION] * max(base, 0.0)
+    if sequential:
+        return min(avail, max(film_now, 0.0))
+    return avail / n_new
+
+
+@njit(cache=True)
+def event_pass(radius, nl, liquid):
+    """Apply the formations and ruptures that the force pass flagged, serially in pair order."""
+    film, film0, n_form = liquid.film, liquid.film_start, liquid.n_form
+    lpar, lint = liquid.lpar, liquid.lint
+    start, partner, bridge, share, event = nl.start, nl.j, nl.bridge, nl.share, nl.event
+    slots_k, slots_room = liquid.slots_k, liquid.slots_room
+    n = start.shape[0] - 1
+    fixed = lint[MODE] == FIXED
+    sequential = lint[ORDER] == 1
+    rule = lint[FORMATION]
+    # formations: count each particle's new bridges and keep its film at the start of the pass
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            if event[k] == FORM:
+                j = partner[k]
+                n_form[i] = 0
+                n_form[j] = 0
+                film0[i] = film[i]
+                film0[j] = film[j]
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            if event[k] == FORM:
+                n_form[i] += 1
+                n_form[partner[k]] += 1
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            if event[k] != FORM:
+                continue
+            event[k] = 0
+            j = partner[k]
+            if fixed:
+                v = lpar[FIXED_VOLUME]
+                bridge[k] = v
+                share[k, 0] = 0.5 * v
+                share[k, 1] = 0.5 * v
+                continue
+            oi = _offer(film[i], film0[i], n_form[i], rule, sequential, lpar)
+            oj = _offer(film[j], film0[j], n_form[j], rule, sequential, lpar)
+            vmax = _bridge_cap(lpar, radius[i], radius[j])
+            total = oi + oj
+            if total > vmax:
+                scale = vmax / total
+                oi *= scale
+                oj *= scale
+            if oi + oj <= 0.0:
+                continue
+            bridge[k] = oi + oj
+            share[k, 0] = oi
+            share[k, 1] = oj
+            film[i] -= oi
+            film[j] -= oj
+    # ruptures
+    rrule = lint[RUPTURE_RULE]
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            if event[k] != BREAK:
+                continue
+            j = partner[k]
+            v = bridge[k]
+            bridge[k] = 0.0
+            event[k] = 0
+            si, sj = share[k, 0], share[k, 1]
+            share[k, 0] = 0.0
+            share[k, 1] = 0.0
+            if fixed:
+                continue
+            if rrule == RULE_OWN_SHARE and si + sj > 0.0:
+                gi = v * si / (si + sj)
+                film[i] += gi
+                film[j] += v - gi
+            elif rrule == RULE_PROPORTIONAL:
+                wi = radius[i] ** 3
+                gi = v * wi / (wi + radius[j] ** 3)
+                film[i] += gi
+                film[j] += v - gi
+            else:
+                _return_liquid(i, 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
+                _return_liquid(j, v - 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
+    # particle-wall bridges: formed from the particle film only, returned to it whole
+    wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
+    for i in range(wall_bridge.shape[0]):
+        for w in range(wall_bridge.shape[1]):
+            e = wall_event[i, w]
+            if e == 0:
+                continue
+            wall_event[i, w] = 0
+            if e == FORM:
+                if fixed:
+                    wall_bridge[i, w] = lpar[FIXED_VOLUME]
+                else:
+                    o = min(max(film[i] - lpar[V_MIN], 0.0), _bridge_cap(lpar, radius[i], radius[i]))
+                    wall_bridge[i, w] = o
+                    film[i] -= o
+            else:
+                if not fixed:
+                    film[i] += wall_bridge[i, w]
+                wall_bridge[i, w] = 0.0
