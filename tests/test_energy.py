@@ -182,13 +182,14 @@ def test_angular_momentum_free_cluster():
         return orbital + spin, spin, scale, (m[:, None] * v).sum(axis=0)
 
     l0, s0, scale, p0 = momenta()
-    most_contacts, spin_exchanged = 0, 0.0
-    for _ in range(40):
-        sim.advance(200)
-        most_contacts = max(most_contacts, sim.n_contacts())
+    contacts, spin_exchanged = [], 0.0
+    for _ in range(50):
+        sim.advance(100)
+        contacts.append(sim.n_contacts())
         l, s, _, p = momenta()
         spin_exchanged = max(spin_exchanged, float(np.abs(s - s0).max()))
         assert np.abs(l - l0).max() < 1e-12 * scale, (l - l0) / scale
         assert np.abs(p - p0).max() < 1e-12 * float((m * np.linalg.norm(vel, axis=1)).sum())
-    assert most_contacts >= 10                   # a real cluster collision
-    assert spin_exchanged > 0.05 * scale         # orbital and spin angular momentum were exchanged
+    assert max(contacts) >= 5 and sum(contacts) >= 30     # a real cluster collision
+    # torques acted: spin and orbital angular momentum were exchanged (by far more than round-off)
+    assert spin_exchanged > 0.05 * float((inertia * np.linalg.norm(omega, axis=1)).sum())

@@ -184,7 +184,7 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
     return events
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, velocity,
                  spin, wall_species, near_mask, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt, tension,
                  friction, wall_bridge, wall_event, lpar, lint):

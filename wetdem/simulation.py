@@ -92,6 +92,15 @@ class ParticleView:
             return np.zeros(len(self))
         return self._user(self._sim.liquid.film)
 
+    @film_volumes.setter
+    def film_volumes(self, values):
+        if self._sim.liquid is None or self._sim.liquid.lint[0] != 2:
+            raise ValueError("film_volumes: only a migration scene (liquid.mode = 'migration') has films")
+        values = np.asarray(values, float)
+        if values.shape != self._sim.liquid.film.shape or np.any(values < 0):
+            raise ValueError("film_volumes: need one non-negative volume [m³] per particle")
+        self._sim.liquid.film[:] = values[self._sim.P.ids]
+
 
 def _initial_particles(scene, species_index):
     """Centres, radii, velocities, angular velocities and species rows from the scene's [particles]."""
@@ -406,14 +415,38 @@ class Simulation:
         bridge = float(self.NL.bridge[:self.NL.start[-1]].sum() + self.liquid.wall_bridge.sum())
         return {"film": film, "bridge": bridge, "total": film + bridge}
 
+    def _pair_rows(self, selected):
+        n_pairs = self.NL.start[-1]
+        i = np.repeat(np.arange(len(self.NL.start) - 1), np.diff(self.NL.start))
+        return np.stack([self.P.ids[i[selected]], self.P.ids[self.NL.j[:n_pairs][selected]]], axis=1)
+
     def contact_pairs(self):
         """(M, 2) user indices of the touching pairs and their tangential springs (M, 3) [m]."""
         n_pairs = self.NL.start[-1]
-        i = np.repeat(np.arange(len(self.NL.start) - 1), np.diff(self.NL.start))
         touch = self.NL.touch[:n_pairs] == 1
-        pairs = np.stack([self.P.ids[i[touch]], self.P.ids[self.NL.j[:n_pairs][touch]]], axis=1)
+        pairs = self._pair_rows(touch)
         xi = self.NL.xi[:n_pairs][touch] if self.friction else np.zeros((len(pairs), 3))
         return pairs, xi
+
+    def history_pairs(self):
+        """Every pair with history (touching or bridged): user indices (M, 2), touch flags, springs
+        (M, 3) [m], bridge volumes (M,) [m³] and the two shares (M, 2) [m³]."""
+        n_pairs = self.NL.start[-1]
+        keep = self.NL.touch[:n_pairs] == 1
+        if self.wet:
+            keep |= self.NL.bridge[:n_pairs] > 0.0
+        pairs = self._pair_rows(keep)
+        m = len(pairs)
+        xi = self.NL.xi[:n_pairs][keep] if self.friction else np.zeros((m, 3))
+        bridge = self.NL.bridge[:n_pairs][keep] if self.wet else np.zeros(m)
+        share = self.NL.share[:n_pairs][keep] if self.wet else np.zeros((m, 2))
+        return pairs, self.NL.touch[:n_pairs][keep].copy(), xi, bridge, share
+
+    def bridges(self):
+        """(M, 2) user indices of the bridged pairs and their volumes (M,) [m³]."""
+        pairs, _, _, bridge, _ = self.history_pairs()
+        keep = bridge > 0.0
+        return pairs[keep], bridge[keep]
 
     def neighbor_pairs(self):
         """(M, 2) user indices of every pair in the Verlet list."""

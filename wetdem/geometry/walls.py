@@ -59,16 +59,24 @@ def wall_surface_velocity(point, direction, velocity, spin, w, c0, c1, c2):
 
 @njit(cache=True)
 def move_walls(walls, dt):
-    """Translate the walls by Δt v_w; returns the largest wall displacement since the last build."""
+    """Translate the walls by Δt v_w; returns the largest displacement of a wall surface since the last
+    build (a plane moving within itself, or a cylinder along its axis, has not moved its surface)."""
     largest = 0.0
     for w in range(walls.kind.shape[0]):
-        moved2 = 0.0
+        e0 = e1 = e2 = 0.0
         for a in range(3):
             walls.point[w, a] += dt * walls.velocity[w, a]
-            e = walls.point[w, a] - walls.point_at_build[w, a]
-            moved2 += e * e
-        largest = max(largest, moved2)
-    return math.sqrt(largest)
+        e0 = walls.point[w, 0] - walls.point_at_build[w, 0]
+        e1 = walls.point[w, 1] - walls.point_at_build[w, 1]
+        e2 = walls.point[w, 2] - walls.point_at_build[w, 2]
+        d0, d1, d2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
+        along = e0 * d0 + e1 * d1 + e2 * d2
+        if walls.kind[w] == PLANE:
+            moved = abs(along)
+        else:
+            moved = math.sqrt(max(e0 * e0 + e1 * e1 + e2 * e2 - along * along, 0.0))
+        largest = max(largest, moved)
+    return largest
 
 
 @njit(cache=True)

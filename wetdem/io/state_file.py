@@ -14,15 +14,19 @@ from .atomic import atomic_path
 def save_state(path, sim):
     """Write the current state of ``sim`` to ``path`` (atomically)."""
     parts = sim.particles
-    pairs, xi = sim.contact_pairs()
+    pairs, touch, xi, bridge, share = sim.history_pairs()
     arrays = dict(positions=parts.positions, velocities=parts.velocities,
                   angular_velocities=parts.angular_velocities, radii=parts.radii, species=parts.species,
                   species_names=np.array(sim.species_names), time=np.float64(sim.time),
-                  pairs=pairs.astype(np.int64), pair_xi=xi, forces=parts.forces, torques=parts.torques)
+                  pairs=pairs.astype(np.int64), pair_touch=touch, pair_xi=xi, pair_bridge=bridge,
+                  pair_share=share, forces=parts.forces, torques=parts.torques, film_volumes=parts.film_volumes,
+                  liquid_mode=np.array(sim.scene["liquid"]["mode"]))
+    order = np.argsort(sim.P.ids)
     if sim.walls is not None:
-        order = np.argsort(sim.P.ids)
         arrays["wall_touch"] = sim.walls.touch[order]
         arrays["wall_xi"] = sim.walls.xi[order]
+    if sim.wet:
+        arrays["wall_bridge"] = sim.liquid.wall_bridge[order]
     with atomic_path(path, ".npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -39,19 +43,34 @@ def restore_history(sim, state):
     pairs = np.sort(state["pairs"], axis=1)
     flip = state["pairs"][:, 0] > state["pairs"][:, 1]
     xi = np.where(flip[:, None], -state["pair_xi"], state["pair_xi"])
+    m = len(pairs)
+    touch = state.get("pair_touch", np.ones(m, np.uint8))
+    bridge = state.get("pair_bridge", np.zeros(m))
+    share = state.get("pair_share", np.zeros((m, 2)))
+    share = np.where(flip[:, None], share[:, ::-1], share)
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    pairs, xi = pairs[order], xi[order]
+    pairs, xi, touch, bridge, share = pairs[order], xi[order], touch[order], bridge[order], share[order]
     n = len(sim.P.radius)
     if len(pairs) > len(sim.NL.j):
         sim._grow(len(pairs))
     counts = np.bincount(pairs[:, 0], minlength=n) if len(pairs) else np.zeros(n, np.int64)
     sim.NL.start[0] = 0
     sim.NL.start[1:] = np.cumsum(counts)
-    m = len(pairs)
     sim.NL.j[:m] = pairs[:, 1]
-    sim.NL.touch[:m] = 1
+    sim.NL.touch[:m] = touch
     if sim.friction:
         sim.NL.xi[:m] = xi
+    if sim.wet:
+        sim.NL.bridge[:m] = bridge
+        sim.NL.share[:m] = share
+        if str(state.get("liquid_mode", "none")) == "migration" and sim.liquid.lint[0] == 2:
+            sim.liquid.film[:] = state["film_volumes"]   # a wet start keeps its films; a dry one takes the scene's
+        if "wall_bridge" in state and state["wall_bridge"].shape == sim.liquid.wall_bridge.shape:
+            sim.liquid.wall_bridge[:] = state["wall_bridge"]
+    elif np.any(bridge > 0):
+        from ..errors import SceneError
+        raise SceneError("particles.start", "the saved state holds capillary bridges but this scene is dry "
+                         "(liquid.mode = 'none'); refusing to drop their liquid")
     if sim.walls is not None and "wall_touch" in state and state["wall_touch"].shape == sim.walls.touch.shape:
         sim.walls.touch[:] = state["wall_touch"]
         sim.walls.xi[:] = state["wall_xi"]
