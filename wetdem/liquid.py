@@ -48,6 +48,7 @@ Liquid = namedtuple("Liquid", [
     "wall_event",    # (N, W) uint8
     "slots_k",       # (64,) int64 scratch: the bridges of one particle
     "slots_room",    # (64,) m^3 scratch: their room to V_max
+    "tally",         # (2,) int64: bridges formed, bridges ruptured since the start
 ])
 
 # lpar
@@ -114,7 +115,7 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros(n_chunks, np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
-                  slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64))
+                  slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
 
 
 def largest_rupture_distance(scene, radii):
@@ -292,6 +293,7 @@ def event_pass(radius, nl, liquid):
             j = partner[k]
             if fixed:
                 v = lpar[FIXED_VOLUME]
+                liquid.tally[0] += 1
                 bridge[k] = v
                 share[k, 0] = 0.5 * v
                 share[k, 1] = 0.5 * v
@@ -306,6 +308,7 @@ def event_pass(radius, nl, liquid):
                 oj *= scale
             if oi + oj <= 0.0:
                 continue
+            liquid.tally[0] += 1
             bridge[k] = oi + oj
             share[k, 0] = oi
             share[k, 1] = oj
@@ -321,6 +324,7 @@ def event_pass(radius, nl, liquid):
             v = bridge[k]
             bridge[k] = 0.0
             event[k] = 0
+            liquid.tally[1] += 1
             si, sj = share[k, 0], share[k, 1]
             share[k, 0] = 0.0
             share[k, 1] = 0.0

@@ -1,0 +1,193 @@
+"""Liquid bridges and migration: rupture at s_c, formation rules, exact water balance."""
+import math
+
+import numpy as np
+import pytest
+
+import wetdem
+from conftest import random_box_scene
+
+R = 1.1e-3
+THETA_DEG = 20.0
+
+
+def lian(volume, theta_deg=THETA_DEG):
+    """Lian, Thornton & Adams (1993): s_c = (1 + θ/2) V^(1/3), θ in radians (written independently)."""
+    return (1.0 + math.radians(theta_deg) / 2.0) * volume ** (1.0 / 3.0)
+
+
+def pair_scene(liquid, gap=-1e-6, velocities=((0, 0, 0), (0, 0, 0)), skin="auto"):
+    return {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1, "skin": skin},
+            "material": {"friction": 0.0},
+            "liquid": dict({"contact_angle_deg": THETA_DEG}, **liquid),
+            "particles": {"positions": [[0, 0, 0], [2 * R + gap, 0, 0]], "radii": [R, R],
+                          "velocities": [list(v) for v in velocities]}}
+
+
+def test_rupture_exactly_at_lian_distance():
+    v = 2e-11
+    sim = wetdem.Simulation(pair_scene({"mode": "migration", "film_volume": v / 2, "max_bridge_volume": 4e-11}))
+    sim.advance(1)
+    assert sim.n_bridges() == 1
+    assert sim.particles.film_volumes.sum() == 0.0
+    sc = lian(v)
+    for factor, alive in ((1 - 1e-6, True), (1 + 1e-6, False)):
+        x = sim.particles.positions
+        x[1, 0] = x[0, 0] + 2 * R + factor * sc
+        sim.particles.positions = x          # rebuilds and evaluates the forces at the new gap
+        assert (sim.n_bridges() == 1) is alive, factor
+    np.testing.assert_allclose(sim.particles.film_volumes, [v / 2, v / 2], rtol=1e-15)
+    assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-15)
+
+
+def test_bridge_pulls_and_hysteresis():
+    """A bridge exists only after a first contact: particles close (gap < s_c) but never touching feel
+    nothing; once touched they attract with the law's force until s_c."""
+    liquid = {"mode": "fixed", "bridge_volume": 2e-11}
+    near = wetdem.Simulation(pair_scene(liquid, gap=0.5 * lian(2e-11)))
+    near.advance(20)
+    assert near.n_bridges() == 0 and np.all(near.particles.velocities == 0)
+    touched = wetdem.Simulation(pair_scene(liquid, gap=-1e-7))
+    touched.advance(1)
+    assert touched.n_bridges() == 1
+
+
+def test_stretched_bridge_survives_many_rebuilds():
+    """Particles separating slowly with a tiny skin: the list is rebuilt almost every step, the bridge
+    stays until s_c and its liquid comes back whole."""
+    v = 3e-11
+    sim = wetdem.Simulation(pair_scene({"mode": "migration", "film_volume": v / 2, "max_bridge_volume": 4e-11},
+                                       gap=-1e-6, velocities=((-0.15, 0, 0), (0.15, 0, 0)), skin=1e-6))
+    builds0 = sim.counters[1]
+    gaps_alive = []
+    for _ in range(400):
+        sim.advance(1)
+        x = sim.particles.positions
+        gap = x[1, 0] - x[0, 0] - 2 * R
+        if sim.n_bridges():
+            gaps_alive.append(gap)
+    assert sim.counters[1] - builds0 > 20
+    assert max(gaps_alive) > 0.9 * lian(v) and max(gaps_alive) < lian(v)
+    assert sim.n_bridges() == 0
+    assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-14)
+
+
+def test_many_contacts_in_one_step_equal_split():
+    """6 neighbours (octahedron: they do not touch each other) reach a central particle in the same
+    step: equal-split gives each bridge (V_c − V_min)/6 + (V_n − V_min), capped at V_max."""
+    directions = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], float)
+    pos = np.vstack([[0, 0, 0], directions * (2 * R + 2e-5)])
+    vel = np.vstack([[0, 0, 0], -directions * 0.05])
+    vc, vn, vmin, vmax = 6e-11, 1e-12, 1e-13, 4e-11
+    scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
+             "material": {"friction": 0.0},
+             "liquid": {"mode": "migration", "film_volume": vn, "max_bridge_volume": vmax, "min_film_volume": vmin},
+             "particles": {"positions": pos.tolist(), "radii": [R] * 7, "velocities": vel.tolist()}}
+    sim = wetdem.Simulation(scene)
+    films = np.full(7, vn)
+    films[0] = vc
+    sim.particles.film_volumes = films
+    total = films.sum()
+    for _ in range(100):
+        sim.advance(1)
+        if sim.n_bridges():
+            break
+    pairs, volumes = sim.bridges()
+    assert len(pairs) == 6 and np.all(pairs.min(axis=1) == 0)
+    expected = (vc - vmin) / 6 + (vn - vmin)
+    np.testing.assert_allclose(volumes, min(expected, vmax), rtol=1e-12)
+    assert sim.liquid_balance()["total"] == pytest.approx(total, rel=1e-14)
+    assert sim.particles.film_volumes.min() >= vmin * (1 - 1e-12)
+
+
+def shaken_wet_scene(dialect="wetdem", n=250, rules=None, threads=1):
+    scene = random_box_scene(n=n, periodic=(True, True, False), phi=0.25, gravity=(0, 0, 0), threads=threads)
+    scene["particles"] = {k: v for k, v in scene["particles"].items() if v is not None}
+    liquid = dict({"mode": "migration", "dialect": dialect, "water_content": 0.02, "max_bridge_volume": 4e-11},
+                  **(rules or {}))
+    scene["liquid"] = {k: v for k, v in liquid.items() if v is not None}
+    top = scene["geometry"]["upper"]
+    scene["walls"] = [{"type": "plane", "point": [0, 0, top[2]], "normal": [0, 0, -1], "velocity": [0.2, 0, 0]},
+                      {"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "velocity": [-0.2, 0, 0]}]
+    scene["geometry"]["periodic"] = [True, True, True]
+    return scene
+
+
+def shake(sim, steps, every=500):
+    rng = np.random.default_rng(7)
+    totals = []
+    while steps > 0:
+        n = min(every, steps)
+        sim.advance(n)
+        steps -= n
+        v = sim.particles.velocities
+        sim.particles.velocities = v + rng.normal(0, 0.05, v.shape)
+        totals.append(sim.liquid_balance()["total"])
+    return np.array(totals)
+
+
+CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", None),
+         ("wetdem", {"formation": "whole-film"}), ("wetdem", {"rupture_rule": "own-share"}),
+         ("wetdem", {"rupture_rule": "to-bridges", "bridge_fraction": 0.5}),
+         ("wetdem", {"rupture_rule": "fill-deficits", "min_film_volume": 1e-13})]
+
+
+@pytest.mark.parametrize("dialect, rules", CASES)
+def test_balance_shaken_sheared(dialect, rules):
+    sim = wetdem.Simulation(shaken_wet_scene(dialect, rules=rules))
+    start = sim.liquid_balance()["total"]
+    totals = shake(sim, 20000)
+    formed, ruptured = sim.liquid.tally
+    assert formed > 300 and ruptured > 100
+    assert np.max(np.abs(totals - start)) <= 1e-12 * start
+    assert sim.particles.film_volumes.min() >= 0.0
+    pairs, volumes = sim.bridges()
+    assert volumes.max() <= 4e-11 * (1 + 1e-12) or dialect == "yade"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dialect, rules", CASES)
+def test_balance_shaken_sheared_long(dialect, rules):
+    sim = wetdem.Simulation(shaken_wet_scene(dialect, rules=rules))
+    start = sim.liquid_balance()["total"]
+    totals = shake(sim, 100000, every=2000)
+    formed, ruptured = sim.liquid.tally
+    assert formed > 1000 and ruptured > 1000
+    assert np.max(np.abs(totals - start)) <= 1e-12 * start
+
+
+def test_particles_without_film():
+    sim = wetdem.Simulation(shaken_wet_scene())
+    films = sim.particles.film_volumes
+    films[::2] = 0.0
+    sim.particles.film_volumes = films
+    start = sim.liquid_balance()["total"]
+    totals = shake(sim, 5000)
+    assert np.max(np.abs(totals - start)) <= 1e-12 * start
+    assert sim.particles.film_volumes.min() >= 0.0
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_event_pass_deterministic(threads):
+    runs = []
+    for _ in range(2):
+        sim = wetdem.Simulation(shaken_wet_scene(threads=threads))
+        shake(sim, 3000)
+        runs.append((sim.particles.positions, sim.particles.film_volumes, sim.bridges()[1]))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
+def test_fixed_mode_every_contact_gets_the_volume():
+    sim = wetdem.Simulation(shaken_wet_scene(rules={"mode": "fixed", "bridge_volume": 1e-11,
+                                                    "water_content": None}))
+    shake(sim, 3000)
+    _, volumes = sim.bridges()
+    assert len(volumes) > 10 and np.all(volumes == 1e-11)
+    assert sim.particles.film_volumes.sum() == 0.0
+
+
+def test_dry_scene_has_no_liquid_state():
+    sim = wetdem.Simulation(random_box_scene(n=100, phi=0.2) | {"particles": {"count": 100, "radius_min": 6e-4,
+                                                                              "radius_max": 1.4e-3}})
+    assert sim.liquid is None and sim.NL.bridge.shape == (0,)
