@@ -75,8 +75,9 @@ def gas(seed, sigma=0.05):
 
 
 def test_elastic_energy_bounded_periodic():
-    """Undamped, frictionless, 100 spheres at φ = 0.3, 1e5 steps (~1.5e4 collisions, ~40 wraps of
-    the box per particle... every particle crosses the box several times).
+    """Undamped, frictionless, 100 spheres at φ = 0.3, 1e5 steps at t_c/50 (~8 touching pairs at any
+    time, each touch lasting t_c = 50 steps: ~1.5e4 collisions; particles cross the periodic faces
+    and are wrapped back at the rebuilds).
 
     Velocity Verlet is symplectic, so there is no secular drift for a smooth force; the linear spring
     has a kink at touch and release, which leaves a residual of a few 0.1 (ω dt)² (≈ 1e-3 at t_c/50)
@@ -89,17 +90,21 @@ def test_elastic_energy_bounded_periodic():
     sim = wetdem.Simulation(box_scene(pos, vel, BOX, friction=False, damping=False))
     assert elastic_energy(sim.particles.positions, sim.particles.radii, BOX)[0] == 0.0
     e0 = sim.kinetic_energy()
-    energies, touching = [], []
+    energies, touching, wraps = [], [], 0
+    previous = sim.particles.positions
     for _ in range(100):
         sim.advance(1000)
         x, r = sim.particles.positions, sim.particles.radii
         assert np.all((x >= -0.5 * BOX) & (x <= 1.5 * BOX))        # wrapped at rebuilds
+        wraps += int((np.abs(x - previous) > 0.5 * BOX).sum())
+        previous = x
         el, n_touch = elastic_energy(x, r, BOX)
         assert n_touch == sim.n_contacts()
         energies.append(sim.kinetic_energy() + el)
         touching.append(n_touch)
     rel = np.array(energies) / e0 - 1.0
-    assert sum(touching) > 100                   # collisions did happen (~8 pairs touch at a time)
+    assert sum(touching) > 100                   # collisions did happen
+    assert wraps > 10                            # and the periodic faces were crossed
     assert np.abs(rel).max() < 2e-3, rel
     # no trend: the energy of the last quarter is the energy of the first quarter
     assert abs(rel[-25:].mean() - rel[:25].mean()) < 1e-3, rel
@@ -113,7 +118,7 @@ def tangential_energy(sim, kt=KT):
 def test_friction_never_creates_energy():
     """Friction on (μ = 0.5, k_t = 12 N/m), no damping: Coulomb slip only dissipates, so the total
     energy kinetic (with spin) + ½ k_n δ² + ½ k_t |ξ|² must not grow, up to the same integration
-    residual as in the elastic test (2e-3 of the energy at the previous sample, ~1000 steps ≈ 150
+    residual as in the elastic test (2e-3 of the energy at the previous sample, 200 steps ≈ 30
     collisions earlier, and of the initial energy). Since the tangential springs hold ≥ 0 energy,
     kinetic + normal elastic energy alone must stay below the initial energy as well."""
     pos, vel, _ = gas(11)
@@ -121,8 +126,8 @@ def test_friction_never_creates_energy():
     e0 = sim.kinetic_energy()
     previous = e0
     spun = 0.0
-    for _ in range(50):
-        sim.advance(1000)
+    for _ in range(250):
+        sim.advance(200)
         el, _ = elastic_energy(sim.particles.positions, sim.particles.radii, BOX)
         et = tangential_energy(sim)
         e = sim.kinetic_energy() + el + et

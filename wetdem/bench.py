@@ -21,8 +21,18 @@ SEED_MATERIAL = dict(density=2000.0, stiffness_normal=110.0, stiffness_tangentia
 DIAMETER = 2.2e-3
 
 
-def bench_scene(n, start=None):
-    """The benchmark scene for N particles (generated loose; or from a saved settled state)."""
+LIQUID = {
+    "none": {"mode": "none"},
+    # 20 nl per bridge (DESIGN 2.1: V_b from 0 to 200 nl)
+    "fixed": {"mode": "fixed", "bridge_volume": 2e-11},
+    # about 10 nl of film per particle, bridges up to 40 nl
+    "migration": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11},
+}
+
+
+def bench_scene(n, start=None, liquid="none"):
+    """The benchmark scene for N particles (generated loose; or from a saved settled state), dry or with
+    fixed-volume bridges or liquid migration (``liquid`` a key of LIQUID)."""
     width = 0.66 * n ** (1 / 3) * DIAMETER * 1.6
     height_loose = n * (math.pi / 6 * DIAMETER ** 3) / 0.30 / width ** 2
     scene = {
@@ -36,6 +46,7 @@ def bench_scene(n, start=None):
     }
     if start is not None:
         scene["particles"] = {"start": os.path.abspath(start)}
+    scene["liquid"] = dict(LIQUID[liquid])
     return scene
 
 
@@ -64,18 +75,23 @@ def _memory_bytes(sim):
     return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
 
 
-def measure(n, threads, steps, packing):
+def measure(n, threads, steps, packing, liquid="none"):
     """Particle-steps/s of one timed run (after a warm-up of 200 steps)."""
+    import warnings
+
     import numba
     from .simulation import Simulation
     numba.set_num_threads(threads)
-    sim = Simulation(bench_scene(n, start=packing), threads=threads)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = Simulation(bench_scene(n, start=packing, liquid=liquid), threads=threads)
     sim.advance(200)
     builds = sim.counters[1]
     t0 = time.perf_counter()
     sim.advance(steps)
     elapsed = time.perf_counter() - t0
-    return dict(code="wetdem", n=n, threads=threads, steps=steps, seconds=elapsed,
+    return dict(code="wetdem" if liquid == "none" else f"wetdem-{liquid}", n=n, threads=threads, steps=steps,
+                seconds=elapsed, bridges_per_particle=sim.n_bridges() / n,
                 particle_steps_per_s=n * steps / elapsed, us_per_particle_step=elapsed / (n * steps) * 1e6,
                 builds=int(sim.counters[1] - builds), contacts_per_particle=2 * sim.n_contacts() / n,
                 bytes_per_particle=_memory_bytes(sim) / n)
@@ -112,12 +128,14 @@ def table(results):
     for r in results:
         groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r)
     med = {k: statistics.median(x["particle_steps_per_s"] for x in v) for k, v in groups.items()}
-    lines = ["| code | N | threads | particle-steps/s (median) | µs/particle-step | runs | wetdem/peer |",
+    lines = ["| code | N | threads | particle-steps/s (median) | µs/particle-step | runs | wetdem/peer or wet/dry |",
              "|---|---|---|---|---|---|---|"]
     for (code, n, th), value in sorted(med.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0] != "wetdem")):
         ratio = ""
-        if code != "wetdem" and ("wetdem", n, th) in med:
+        if not code.startswith("wetdem") and ("wetdem", n, th) in med:
             ratio = f"{med[('wetdem', n, th)] / value:.2f}"
+        elif code.startswith("wetdem-") and ("wetdem", n, th) in med:
+            ratio = f"{value / med[('wetdem', n, th)]:.2f} of dry"
         lines.append(f"| {code} | {n} | {th} | {value / 1e6:.2f} M | {1e6 / value:.3f} | {len(groups[(code, n, th)])}"
                      f" | {ratio} |")
     return "\n".join(lines)
@@ -127,15 +145,19 @@ def main(args):
     sizes = [int(s) for s in args.sizes.split(",") if s]
     threads = [int(t) for t in args.threads.split(",") if t]
     peers = [p for p in args.peers.split(",") if p]
+    liquids = [m for m in args.liquid.split(",") if m]
     packings = {n: settled_packing(n, args.cache) for n in sizes}
     results = []
     for rep in range(args.repeats):
         for n in sizes:
             steps = args.steps or max(200, int(4e7 / n))
             for th in threads:
-                runs = [("wetdem", None)] + [(p, p) for p in peers]
-                for code, peer in runs:
-                    r = measure(n, th, steps, packings[n]) if peer is None else _peer(peer, packings[n], steps, th)
+                runs = [(mode, None) for mode in liquids] + [(p, p) for p in peers]
+                for mode, peer in runs:
+                    if peer is None:
+                        r = measure(n, th, steps, packings[n], mode)
+                    else:
+                        r = _peer(peer, packings[n], steps, th)
                     r["repeat"] = rep
                     results.append(r)
                     print(json.dumps(r), flush=True)
@@ -143,7 +165,7 @@ def main(args):
     if args.compile:
         ct = compile_times()
         text += f"\n\nCompile time to the first step: cold {ct['cold']:.1f} s, cached {ct['cached']:.1f} s"
-    wet = [r for r in results if r["code"] == "wetdem"]
+    wet = [r for r in results if r["code"].startswith("wetdem")]
     if wet:
         text += f"\n\nMemory: {statistics.median(r['bytes_per_particle'] for r in wet):.0f} bytes per particle"
     print(text)

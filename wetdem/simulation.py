@@ -210,6 +210,8 @@ class Simulation:
             if "forces" in history:
                 saved_forces = (history["forces"], history["torques"])
         self._prime(saved_forces)
+        if history is not None and self.wet and str(history.get("liquid_mode", "none")) == "none":
+            self._wet_existing_contacts()
         if self.scene["particles"]["settle"]:
             self.settle()
 
@@ -263,6 +265,15 @@ class Simulation:
         if self.periodic is None:
             return 0
         return int(np.prod([self.periodic.length[a] / cell if self.periodic.mask[a] else 1 for a in range(3)]))
+
+    def _wet_existing_contacts(self):
+        """A wet run started from a dry state: every contact that already touches forms its bridge now,
+        by the scene's formation rule, as if it had just touched."""
+        from .liquid import FORM, event_pass
+        n_pairs = self.NL.start[-1]
+        touching = self.NL.touch[:n_pairs] == 1
+        self.NL.event[:n_pairs][touching] = FORM
+        event_pass(self.P.radius, self.NL, self.liquid)
 
     def _restore_history(self, history):
         """Touching pairs and wall contacts of a saved state go back into the list at the first build."""
