@@ -129,7 +129,8 @@ def shake(sim, steps, every=500):
 CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", None),
          ("wetdem", {"formation": "whole-film"}), ("wetdem", {"rupture_rule": "own-share"}),
          ("wetdem", {"rupture_rule": "to-bridges", "bridge_fraction": 0.5}),
-         ("wetdem", {"rupture_rule": "fill-deficits", "min_film_volume": 1e-13})]
+         ("wetdem", {"rupture_rule": "fill-deficits", "min_film_volume": 1e-13}),
+         ("wetdem", {"wet_walls": True}), ("mercurydpm", {"wet_walls": True})]
 
 
 @pytest.mark.parametrize("dialect, rules", CASES)
@@ -191,3 +192,25 @@ def test_dry_scene_has_no_liquid_state():
     sim = wetdem.Simulation(random_box_scene(n=100, phi=0.2) | {"particles": {"count": 100, "radius_min": 6e-4,
                                                                               "radius_max": 1.4e-3}})
     assert sim.liquid is None and sim.NL.bridge.shape == (0,)
+
+
+def test_wet_wall_bridge_from_particle_film_only():
+    """A particle bouncing off a wet wall: the bridge takes the particle's film (above V_min, up to V_max)
+    and its rupture gives it all back."""
+    v = 1e-11
+    scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
+             "material": {"friction": 0.0},
+             "liquid": {"mode": "migration", "film_volume": v, "max_bridge_volume": 4e-11, "wet_walls": True},
+             "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}],
+             "particles": {"positions": [[0, 0, R + 1e-5]], "radii": [R], "velocities": [[0, 0, -0.3]]}}
+    sim = wetdem.Simulation(scene)
+    seen_bridge = False
+    for _ in range(600):
+        sim.advance(1)
+        if sim.n_bridges():
+            seen_bridge = True
+            assert sim.particles.film_volumes[0] == 0.0
+            assert sim.liquid.wall_bridge.sum() == v
+    assert seen_bridge and sim.n_bridges() == 0
+    assert sim.particles.film_volumes[0] == v
+    assert sim.particles.velocities[0, 2] > 0      # it got away
