@@ -16,7 +16,7 @@ The overlap returns to zero at t_c = π/ω, where δ'(t_c) = −v0 e^{−β t_c}
 Numerical error expected of velocity Verlet with a dashpot evaluated at the half-step velocity and a
 contact that starts and ends inside a step: O(β dt) from the dashpot (the force jumps to γ v0 at first
 touch), O((ω dt)²) from the kinks of the force at touch and release. The tolerances below are
-TOL_E = 2 β dt + (ω dt)², which for the seed pair at dt = t_c/50 is 9e-3 (the "< 1e-2" of DESIGN 6).
+tol_e = 2 β dt + (ω dt)², which for the seed pair at dt = t_c/50 is 9e-3 (the "< 1e-2" of DESIGN 6).
 """
 import math
 
@@ -394,7 +394,7 @@ def budget_u(dt, tension=True):
 def compare_with_oracle(vn0, vt0, dt=None):
     """wetdem vs the oracle for every case: u1 within budget_u; the tangential impulse/(m v_t0) and
     the angular impulse/(m r v_t0) within a 3.5th of it (u changes 3.5 times faster than v_t for a
-    given impulse); the normal restitution within TOL_E. Returns wetdem's rebound and the
+    given impulse); the normal restitution within tol_e. Returns wetdem's rebound and the
     tangential-impulse errors per unit v_t0."""
     eng = wall_impacts(vn0, vt0, dt=dt)
     dt = eng["dt"]
@@ -418,21 +418,41 @@ def compare_with_oracle(vn0, vt0, dt=None):
 
 def rigid_body_sliding(vn0, vt0):
     """Gross sliding, rigid-body impulses: J_n = m(1+e)v_n0, J_t = μ J_n, I Δω = r J_t:
-    v_t1 = v_t0 − μ(1+e)v_n0, r ω1 = (5/2) μ (1+e) v_n0."""
-    jt = MU * (1.0 + E_WALL) * vn0
-    return vt0 - jt, 2.5 * jt / R
+    v_t1 = v_t0 − μ(1+e)v_n0, r ω1 = (5/2) μ (1+e) v_n0.
+
+    One correction for the engine's Coulomb limit μ|f_n|: the dashpot pulls between t* and t_c, and
+    there |f_n| = −f_n, so ∫|f_n| dt = ∫f_n dt + 2 m v_n0 (e_clip − e) (m w' = −f_n integrated from t*,
+    where w = −e_clip v_n0, to t_c, where w = −e v_n0): J_t = μ m v_n0 (1 − e + 2 e_clip), 0.16% more.
+    Returns (v_t1, ω1) with it and the plain μ(1+e)v_n0."""
+    e_c = e_clipped(KN, GN, MASS)
+    jt = MU * (1.0 - E_WALL + 2.0 * e_c) * vn0
+    return vt0 - jt, 2.5 * jt / R, MU * (1.0 + E_WALL) * vn0
 
 
 def check_rigid_sliding(eng, vn0, vt0, sliding):
-    """Where gross sliding holds, wetdem agrees with the rigid-body impulses to 0.5% (impulse) and 1%
-    (spin) of μ(1+e)v_n0: the pulling end of the dashpot adds ~0.2% to ∫|f_n|, the lever arm r − δ
-    takes ≤ (π/4) δ_max/r ≈ 0.3% off the spin at these speeds."""
-    vt1, w1 = rigid_body_sliding(vn0, vt0)
-    jt = MU * (1.0 + E_WALL) * vn0
+    """Where gross sliding holds, wetdem agrees with the rigid-body impulses to 0.3% (impulse) and 1%
+    (spin) of μ(1+e)v_n0: the lever arm r − δ takes ≤ (π/4) δ_max/r ≈ 0.3% off the spin at these
+    speeds, the rest is discretisation."""
+    vt1, w1, jt = rigid_body_sliding(vn0, vt0)
     s = np.asarray(sliding)
     assert s.any()
-    assert np.all(np.abs(eng["vt1"][s] - vt1[s]) < 0.005 * jt[s]), (eng["vt1"][s], vt1[s])
+    assert np.all(np.abs(eng["vt1"][s] - vt1[s]) < 0.003 * jt[s]), (eng["vt1"][s], vt1[s])
     assert np.all(np.abs(R * (eng["omega1"][s] - w1[s])) < 0.01 * 2.5 * jt[s]), (eng["omega1"][s], w1[s])
+
+
+def test_oracle_limits():
+    """The oracle against what it must give in limits: frictionless, the tangential motion is
+    untouched; gross sliding, J_t = μ ∫|f_n| exactly (rigid_body_sliding); always e on the normal."""
+    vn0, vt0 = 0.04, 0.03
+    o = oblique_oracle(vn0, vt0, mu=0.0)
+    assert o["vt1"] == pytest.approx(vt0, rel=1e-10) and abs(o["omega1"]) < 1e-12
+    assert o["vn1"] == pytest.approx(E_WALL * vn0, rel=1e-8)
+    vn0, vt0 = 0.01, 0.1                               # tan θ = 10: gross sliding
+    o = oblique_oracle(vn0, vt0)
+    vt1, w1, jt = rigid_body_sliding(np.array([vn0]), np.array([vt0]))
+    assert abs(o["vt1"] - vt1[0]) < 1e-7 * jt[0]
+    assert abs(o["omega1"] - w1[0]) < 0.005 * w1[0]     # lever arm r − δ
+    assert o["omega1"] < w1[0]
 
 
 ANGLES = np.array([1, 5, 10, 20, 30, 40, 50, 60, 65, 70, 74, 76, 77, 78, 79, 80, 85, 89.0])
@@ -488,8 +508,8 @@ def test_stick_slip_switch_location():
     # the oracle itself: full sliding above th_c, partial sticking below, although above 73.4°
     assert np.all(ratio_or[angles > th_c] > 0.999)
     assert ratio_or[2] < 0.98 and angles[2] > math.degrees(math.atan(TAN_RIGID))
-    # wetdem: the same switch (impulse ratio error ≤ ω_t dt tan θ /(μ(1+e)) from the budget above)
-    bound = OMEGA_T * eng["dt"] * np.tan(np.radians(angles)) / (MU * (1.0 + E_WALL))
+    # wetdem: the same switch (the tangential-impulse budget of compare_with_oracle, per μ J_n)
+    bound = budget_u(eng["dt"]) / 3.5 * np.tan(np.radians(angles)) / (MU * (1.0 + E_WALL))
     assert np.all(np.abs(ratio - ratio_or) < bound), (ratio, ratio_or, bound)
     assert np.all(ratio[angles > th_c] > 0.995), ratio
     assert ratio[2] < 0.98, ratio
@@ -535,8 +555,7 @@ def test_wall_lever_arm_at_large_overlap():
     vn0 = np.array([0.4, 0.4])
     vt0 = np.array([6.0, 10.0]) * vn0
     eng = wall_impacts(vn0, vt0)
-    vt1_rigid, w1_rigid = rigid_body_sliding(vn0, vt0)
-    jt = MU * (1.0 + E_WALL) * vn0
+    vt1_rigid, w1_rigid, jt = rigid_body_sliding(vn0, vt0)
     for k in range(len(vn0)):
         o = oblique_oracle(vn0[k], vt0[k])
         assert abs(o["omega1"] - w1_rigid[k]) > 0.05 * w1_rigid[k]

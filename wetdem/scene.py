@@ -10,9 +10,12 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import numbers
 import os
 import tomllib
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from .errors import SceneError
 
@@ -169,7 +172,7 @@ def _suggest(name, valid):
 
 
 def _is_number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
 
 
 def _check_float(path, spec, v):
@@ -200,8 +203,9 @@ def _check_value(path, spec, v):
     if kind == "float":
         return _check_float(path, spec, v)
     if kind == "int":
-        if isinstance(v, bool) or not isinstance(v, int):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
             raise SceneError(path, "must be an integer", v)
+        v = int(v)
         if spec.low is not None and v < spec.low:
             raise SceneError(path, f"must be >= {int(spec.low)}", v)
         return v
