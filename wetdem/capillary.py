@@ -140,7 +140,7 @@ _TWO_PI = 2.0 * math.pi
 # ----------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def effective_radius(r1, r2, convention_id):
     """Radius that enters the force law for a bridge between radii r1, r2 (r2 = inf: flat wall).
 
@@ -225,7 +225,7 @@ def willett_numeric(gap, volume, radius, surface_tension, theta):
     return scale * math.exp(f1 - f2 * math.exp(f3 * ln_s + f4 * ln_s * ln_s))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def willett_analytic(gap, volume, radius, surface_tension, theta):
     """Willett et al. 2000, eqs. 12–13 (closed form):
 
@@ -332,7 +332,7 @@ def soulie(gap, volume, r1, r2, surface_tension, theta):
     return math.pi * surface_tension * math.sqrt(r1 * r2) * (c + math.exp(a * gap / big + b))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bridge_force(model_id, gap, volume, r_eff, r1, r2, surface_tension, contact_angle_rad):
     """Attractive bridge force [N] of law ``model_id`` at surface gap ``gap`` >= 0.
 
@@ -361,7 +361,7 @@ def bridge_force(model_id, gap, volume, r_eff, r1, r2, surface_tension, contact_
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def capillary_force(model_id, overlap_mode, gap, volume, r_eff, r1, r2, surface_tension,
                     contact_angle_rad):
     """Capillary force [N, attractive] with the overlap rule applied for gap < 0.
@@ -387,7 +387,7 @@ def capillary_force(model_id, overlap_mode, gap, volume, r_eff, r1, r2, surface_
 # ----------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rupture_gap(criterion_id, volume, contact_angle_rad, r_eff):
     """Rupture gap s_c [m] of a bridge of volume V (theta in radians).
 
@@ -406,7 +406,7 @@ def rupture_gap(criterion_id, volume, contact_angle_rad, r_eff):
     return pre * cube
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rupture_gap_capped(criterion_id, volume, contact_angle_rad, r_eff, r1, r2, cap_ratio):
     """:func:`rupture_gap`, capped at ``cap_ratio (r1 + r2)`` when cap_ratio > 0.
 

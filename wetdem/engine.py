@@ -35,21 +35,31 @@ LOST_CONTACT = 2
 
 
 @njit(cache=True, inline="always")
-def _bridge_force(ri, rj, gap, volume, lpar, lint):
-    """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
-    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary)."""
-    r_eff = effective_radius(ri, rj, lint[CONVENTION])
-    r1, r2 = ri, rj
-    if lint[SOULIE_EFFECTIVE]:
-        r1, r2 = r_eff, r_eff
-    return capillary_force(lint[MODEL], lint[OVERLAP], gap, volume, r_eff, r1, r2, lpar[GAMMA], lpar[THETA])
+def _law(lpar, lint):
+    """The capillary switches as a tuple of scalars (loop invariants for the force loops):
+    (model, overlap rule, radius convention, soulié effective radius, rupture criterion, γ, θ, cap)."""
+    return (lint[MODEL], lint[OVERLAP], lint[CONVENTION], lint[SOULIE_EFFECTIVE], lint[RUPTURE], lpar[GAMMA],
+            lpar[THETA], lpar[CAP_RATIO])
 
 
 @njit(cache=True, inline="always")
-def _rupture_gap(ri, rj, volume, lpar, lint):
+def _bridge_force(ri, rj, gap, volume, law):
+    """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
+    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary)."""
+    model, overlap, convention, soulie_effective, _, gamma, theta, _ = law
+    r_eff = effective_radius(ri, rj, convention)
+    r1, r2 = ri, rj
+    if soulie_effective:
+        r1, r2 = r_eff, r_eff
+    return capillary_force(model, overlap, gap, volume, r_eff, r1, r2, gamma, theta)
+
+
+@njit(cache=True, inline="always")
+def _rupture_gap(ri, rj, volume, law):
     """Rupture distance s_c(V_b) [m] of the dialect's criterion (with its cap)."""
-    r_eff = effective_radius(ri, rj, lint[CONVENTION])
-    return rupture_gap_capped(lint[RUPTURE], volume, lpar[THETA], r_eff, ri, rj, lpar[CAP_RATIO])
+    _, _, convention, _, criterion, _, theta, cap = law
+    r_eff = effective_radius(ri, rj, convention)
+    return rupture_gap_capped(criterion, volume, theta, r_eff, ri, rj, cap)
 
 
 @njit(cache=True)
@@ -60,16 +70,19 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
     tuple, which would cost an atomic operation per access."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
+    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    if lpar is not None:
+        law = _law(lpar, lint)
     events = 0
     for i in range(i0, i1):
         events += _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t,
-                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint)
+                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, law)
     return events
 
 
 @njit(cache=True, inline="always")
 def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                 gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint):
+                 gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, law):
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
     vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -102,11 +115,11 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                     dist = math.sqrt(dist2)
                     gap = dist - rsum
                     rj = radius[j]
-                    if gap >= _rupture_gap(ri, rj, volume, lpar, lint):
+                    if gap >= _rupture_gap(ri, rj, volume, law):
                         event[k] = BREAK
                         events += 1
                     else:
-                        fc = _bridge_force(ri, rj, gap, volume, lpar, lint) / dist
+                        fc = _bridge_force(ri, rj, gap, volume, law) / dist
                         f[i, 0] -= fc * d0
                         f[i, 1] -= fc * d1
                         f[i, 2] -= fc * d2
@@ -134,7 +147,7 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
         if bridge is not None:
             volume = bridge[k]
             if volume > 0.0:
-                fc = _bridge_force(ri, radius[j], -overlap, volume, lpar, lint)
+                fc = _bridge_force(ri, radius[j], -overlap, volume, law)
                 F0 -= fc * n0
                 F1 -= fc * n1
                 F2 -= fc * n2
@@ -210,11 +223,11 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
             if wet:
                 volume = wall_bridge[i, w]
                 if volume > 0.0 and wall_event[i, w] != BREAK:
-                    if -overlap >= _rupture_gap(ri, math.inf, volume, lpar, lint):
+                    if -overlap >= _rupture_gap(ri, math.inf, volume, _law(lpar, lint)):
                         wall_event[i, w] = BREAK
                         events += 1
                     else:
-                        fc = _bridge_force(ri, math.inf, -overlap, volume, lpar, lint)
+                        fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
                         f[i, 0] -= fc * n0
                         f[i, 1] -= fc * n1
                         f[i, 2] -= fc * n2
@@ -233,7 +246,7 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
         if wet:
             volume = wall_bridge[i, w]
             if volume > 0.0:
-                fc = _bridge_force(ri, math.inf, -overlap, volume, lpar, lint)
+                fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
                 F0 -= fc * n0
                 F1 -= fc * n1
                 F2 -= fc * n2
