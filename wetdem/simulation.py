@@ -137,6 +137,19 @@ def _initial_particles(scene, species_index):
     return pos, radii, vel, omega, spc, history
 
 
+PARTICLES_PER_THREAD = 10_000
+
+
+def choose_threads(requested, n_particles):
+    """Threads for a run: the requested count (capped at the cores), or with 0 ("auto") one thread per
+    10 000 particles up to all cores — below that a parallel region costs more in thread wake-ups than it
+    saves, and on a loaded machine far more."""
+    cores = numba.config.NUMBA_NUM_THREADS
+    if requested:
+        return min(requested, cores)
+    return max(1, min(cores, n_particles // PARTICLES_PER_THREAD))
+
+
 class Simulation:
     """A DEM run of one scene. ``sim.run(duration)`` advances it; ``sim.particles`` shows the state."""
 
@@ -144,9 +157,7 @@ class Simulation:
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         sim_t = self.scene["simulation"]
         threads = threads if threads is not None else sim_t["threads"]
-        if threads:
-            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-        self.threads = numba.get_num_threads()
+        self._requested_threads = threads
         self.species_names = [s["name"] for s in self.scene.species]
         species_index = {name: k for k, name in enumerate(self.species_names)}
         self.tables = pair_tables(self.scene.species)
@@ -154,6 +165,8 @@ class Simulation:
         density = np.array([s["density"] for s in self.scene.species])[spc]
         mass = density * 4.0 / 3.0 * math.pi * radii ** 3
         n = len(radii)
+        self.threads = choose_threads(self._requested_threads, n)
+        numba.set_num_threads(self.threads)
         self.P = Particles(pos=np.ascontiguousarray(pos), vel=np.ascontiguousarray(vel),
                            omega=np.ascontiguousarray(omega), radius=radii.copy(), inv_mass=1.0 / mass,
                            inv_inertia=1.0 / (0.4 * mass * radii ** 2), species=spc,
