@@ -1,7 +1,6 @@
 """Cylinder walls (inside / outside), moving and spinning walls, against the analytic collision."""
 import math
 
-import numpy as np
 import pytest
 
 import wetdem

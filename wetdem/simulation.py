@@ -12,6 +12,7 @@ from .errors import SceneError, SimulationError
 from .generate import generate
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
+from .io.state_file import load_state, restore_history
 from .liquid import largest_rupture_distance, make_liquid
 from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
@@ -104,7 +105,6 @@ class ParticleView:
 
 def _initial_particles(scene, species_index):
     """Centres, radii, velocities, angular velocities and species rows from the scene's [particles]."""
-    from .io.state_file import load_state
     parts = scene["particles"]
     history = None
     if parts["start"] is not None:
@@ -219,7 +219,7 @@ class Simulation:
         self.start_time = 0.0
         saved_forces = None
         if history is not None:
-            self._restore_history(history)
+            restore_history(self, history)   # the saved history goes into the list before the first build
             if "forces" in history:
                 saved_forces = (history["forces"], history["torques"])
         self._prime(saved_forces)
@@ -287,11 +287,6 @@ class Simulation:
         touching = self.NL.touch[:n_pairs] == 1
         self.NL.event[:n_pairs][touching] = FORM
         event_pass(self.P.radius, self.NL, self.liquid)
-
-    def _restore_history(self, history):
-        """Touching pairs and wall contacts of a saved state go back into the list at the first build."""
-        from .io.state_file import restore_history
-        restore_history(self, history)
 
     def _grow(self, needed):
         capacity = int(needed * 1.3) + 64
