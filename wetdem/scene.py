@@ -154,11 +154,31 @@ SCHEMA = Table({
                      "takes precedence over positions/count"),
     }),
     "geometry": Table({
-        "kind": Key("choice", doc="domain", default="none", choices=("none", "box")),
+        "kind": Key("choice", doc="domain", default="none", choices=("none", "box", "split-bottom")),
         "lower": Key("vec3", "m", "box lower corner"),
         "upper": Key("vec3", "m", "box upper corner"),
-        "periodic": Key("bools3", doc="periodic along x, y, z", default=[False, False, False]),
-        "wall_species": Key("str", doc="material of the box walls; default: the first species", default=""),
+        "periodic": Key("bools3", doc="box: periodic along x, y, z", default=[False, False, False]),
+        "wall_species": Key("str", doc="material of the walls (and of the rough-wall particles); default: the "
+                            "first species", default=""),
+        "inner_radius": Key("float", "m", "split-bottom: radius R_i of the inner (still) cylinder", positive=True),
+        "outer_radius": Key("float", "m", "split-bottom: radius R_o of the outer (rotating) cylinder",
+                            positive=True),
+        "split_radius": Key("float", "m", "split-bottom: radius R_s of the split in the bottom; the ring "
+                            "R_s < r < R_o rotates with the outer cylinder", positive=True),
+        "height": Key("float", "m", "split-bottom: height of the cylinder walls (the rough layer covers them up "
+                      "to here; generated particles fill up to here before settling)", positive=True),
+        "sector_deg": Key("float", "deg", "split-bottom: angle α of the simulated sector (a divisor of 360; "
+                          "360 = the full cell, otherwise angular-periodic seams at 0 and α)", 360.0, positive=True,
+                          high=360.0),
+        "rotation_rate": Key("float", "rev/s", "split-bottom: rotation rate Ω/2π of the outer ring and cylinder "
+                             "(give this or rotation_rpm)", low=0.0),
+        "rotation_rpm": Key("float", "1/min", "split-bottom: rotation rate in revolutions per minute (instead of "
+                            "rotation_rate)", low=0.0),
+        "walls": Key("choice", doc="split-bottom: smooth analytic walls, or rough ones (a layer of fixed particles "
+                     "that moves with its wall, in front of the analytic wall)", default="smooth",
+                     choices=("smooth", "rough")),
+        "rough_radius": Key("float", "m", "split-bottom: radius of the rough-wall particles; auto = mean of "
+                            "particles.radius_min and radius_max", "auto", positive=True, auto=True),
     }),
     "walls": TableList(WALL, "extra analytic walls"),
     "output": Table({

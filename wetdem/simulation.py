@@ -10,6 +10,7 @@ import numpy as np
 from . import engine
 from .errors import SceneError, SimulationError
 from .generate import generate
+from .geometry import split_bottom
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
@@ -17,7 +18,7 @@ from .liquid import largest_rupture_distance, make_liquid
 from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
 from .species import pair_tables, shortest_contact_time
-from .state import Forces, Particles, Periodic, empty_neighbor_list, image_shift_table
+from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
 
 
 class ParticleView:
@@ -174,6 +175,8 @@ class Simulation:
         self.wall_list = wall_tables(self.scene)
         self.walls = make_walls(self.wall_list, species_index, n) if self.wall_list else None
         self.periodic = self._periodic()
+        geo = self.scene["geometry"]
+        self.cell_angular_velocity = split_bottom.angular_velocity(geo) if geo["kind"] == "split-bottom" else 0.0
         self.shift = None if self.periodic is None else self.periodic.shift
         self.contact_time = shortest_contact_time(self.tables, spc, mass)  # of the material, also for normal = none
         dt = sim_t["dt"]
@@ -264,7 +267,7 @@ class Simulation:
             return None
         lower = np.array(geo["lower"], float)
         length = np.array(geo["upper"], float) - lower
-        return Periodic(lower, length, np.array(geo["periodic"], np.uint8), image_shift_table(length))
+        return box_periodic(lower, length, geo["periodic"])
 
     def _check_periodic_box(self, cell):
         if self.periodic is None:

@@ -58,6 +58,8 @@ Periodic = namedtuple("Periodic", [
     "length",         # (3,) m, box edge lengths
     "mask",           # (3,) uint8, 1 for a periodic axis
     "shift",          # (27, 3) m, translation of each image code (sx+1)*9 + (sy+1)*3 + (sz+1)
+    "rotation",       # (27, 2) cos, sin of each image code's rotation about the z axis through the origin
+    "sector",         # (1,) rad, angle α of an angular-periodic sector (0: a box, translations only)
 ])
 
 PairTables = namedtuple("PairTables", [
@@ -65,16 +67,38 @@ PairTables = namedtuple("PairTables", [
 ])
 
 NO_IMAGE = 13
+# angular-periodic sector: j's image is j rotated by −α (ROTATE_BACK) or +α (ROTATE_ON) about the z axis
+ROTATE_BACK = 12
+ROTATE_ON = 14
 
 
-def image_shift_table(length):
-    """Translation vector of each of the 27 image codes for a box of edge lengths ``length``."""
+def inverse_image(code):
+    """The image code of i as seen from j when j's image as seen from i has ``code``."""
+    return 26 - code
+
+
+def box_periodic(lower, length, mask):
+    """Periodic box: image code (sx+1)*9 + (sy+1)*3 + (sz+1) shifts j by (sx L_x, sy L_y, sz L_z)."""
     shift = np.zeros((27, 3))
     for sx in (-1, 0, 1):
         for sy in (-1, 0, 1):
             for sz in (-1, 0, 1):
                 shift[(sx + 1) * 9 + (sy + 1) * 3 + (sz + 1)] = (sx * length[0], sy * length[1], sz * length[2])
-    return shift
+    rotation = np.zeros((27, 2))
+    rotation[:, 0] = 1.0
+    return Periodic(np.asarray(lower, float), np.asarray(length, float), np.asarray(mask, np.uint8), shift,
+                    rotation, np.zeros(1))
+
+
+def sector_periodic(angle):
+    """Angular-periodic sector 0 ≤ φ < α about the z axis through the origin: an image of j is j rotated by
+    ∓α (codes ROTATE_BACK, ROTATE_ON); positions, velocities and angular velocities rotate alike."""
+    rotation = np.zeros((27, 2))
+    rotation[:, 0] = 1.0
+    rotation[ROTATE_BACK] = (np.cos(angle), -np.sin(angle))
+    rotation[ROTATE_ON] = (np.cos(angle), np.sin(angle))
+    return Periodic(np.zeros(3), np.zeros(3), np.zeros(3, np.uint8), np.zeros((27, 3)), rotation,
+                    np.array([float(angle)]))
 
 
 def empty_neighbor_list(n, capacity, friction, wet=False):
