@@ -15,11 +15,11 @@ from numba import njit, prange
 from .capillary import capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
-from .geometry.walls import mark_near_walls, move_walls, wall_distance, wall_surface_velocity
+from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .liquid import (BREAK, CAP_RATIO, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE, SOULIE_EFFECTIVE, THETA,
                      event_pass)
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, layout_grid,
-                        permute_rows, wrap_periodic)
+                        permute_rows, turn_history, wrap_periodic, wrap_sector)
 from .state import NO_IMAGE
 
 # params layout (float64 array)
@@ -64,7 +64,7 @@ def _rupture_gap(ri, rj, volume, law):
 
 @njit(cache=True)
 def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
-                tension, friction, shift, bridge, event, lpar, lint):
+                tension, friction, shift, rot, bridge, event, lpar, lint):
     """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
 
     Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
@@ -76,13 +76,22 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     events = 0
     for i in range(i0, i1):
         events += _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t,
-                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, law)
+                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, law)
     return events
 
 
 @njit(cache=True, inline="always")
+def _turn(c, s, x, y):
+    """(x, y) rotated about the z axis by the angle with cosine c and sine s."""
+    return c * x - s * y, s * x + c * y
+
+
+@njit(cache=True, inline="always")
 def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                 gt_t, mu_t, f, tq, dt, tension, friction, shift, bridge, event, law):
+                 gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, law):
+    """Forces of particle i's pairs. A periodic image of j is x_j' = R x_j + t (R about the z axis; a
+    translation t in a box, a rotation by ±α across a sector seam): the pair is evaluated with j's
+    position, velocity and spin in that image, and j receives the reaction turned back, −Rᵀ F."""
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
     vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -91,15 +100,22 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
     events = 0
     for k in range(start[i], start[i + 1]):
         j = partner[k]
-        d0 = x0 - pos[j, 0]
-        d1 = x1 - pos[j, 1]
-        d2 = x2 - pos[j, 2]
+        xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
+        turned = False
+        cr, sr = 1.0, 0.0
         if shift is not None:
             code = image[k]
             if code != NO_IMAGE:
-                d0 -= shift[code, 0]
-                d1 -= shift[code, 1]
-                d2 -= shift[code, 2]
+                cr, sr = rot[code, 0], rot[code, 1]
+                turned = sr != 0.0
+                if turned:
+                    xj0, xj1 = _turn(cr, sr, xj0, xj1)
+                xj0 += shift[code, 0]
+                xj1 += shift[code, 1]
+                xj2 += shift[code, 2]
+        d0 = x0 - xj0
+        d1 = x1 - xj1
+        d2 = x2 - xj2
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
         rsum = ri + radius[j]
         if dist2 >= rsum * rsum:
@@ -123,8 +139,11 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                         f[i, 0] -= fc * d0
                         f[i, 1] -= fc * d1
                         f[i, 2] -= fc * d2
-                        f[j, 0] += fc * d0
-                        f[j, 1] += fc * d1
+                        g0, g1 = fc * d0, fc * d1
+                        if turned:
+                            g0, g1 = _turn(cr, -sr, g0, g1)
+                        f[j, 0] += g0
+                        f[j, 1] += g1
                         f[j, 2] += fc * d2
             continue
         dist = math.sqrt(dist2)
@@ -133,13 +152,18 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
         overlap = rsum - dist
         ai = ri - 0.5 * overlap
         aj = radius[j] - 0.5 * overlap
-        s0 = ai * wi0 + aj * omega[j, 0]
-        s1 = ai * wi1 + aj * omega[j, 1]
-        s2 = ai * wi2 + aj * omega[j, 2]
+        vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
+        wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
+        if turned:
+            vj0, vj1 = _turn(cr, sr, vj0, vj1)
+            wj0, wj1 = _turn(cr, sr, wj0, wj1)
+        s0 = ai * wi0 + aj * wj0
+        s1 = ai * wi1 + aj * wj1
+        s2 = ai * wi2 + aj * wj2
         # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
-        c0 = vi0 - vel[j, 0] - (s1 * n2 - s2 * n1)
-        c1 = vi1 - vel[j, 1] - (s2 * n0 - s0 * n2)
-        c2 = vi2 - vel[j, 2] - (s0 * n1 - s1 * n0)
+        c0 = vi0 - vj0 - (s1 * n2 - s2 * n1)
+        c1 = vi1 - vj1 - (s2 * n0 - s0 * n2)
+        c2 = vi2 - vj2 - (s0 * n1 - s1 * n0)
         vn = c0 * n0 + c1 * n1 + c2 * n2
         sj = species[j]
         fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
@@ -168,12 +192,16 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
             tq[i, 0] -= ai * m0
             tq[i, 1] -= ai * m1
             tq[i, 2] -= ai * m2
+            if turned:
+                m0, m1 = _turn(cr, -sr, m0, m1)
             tq[j, 0] -= aj * m0
             tq[j, 1] -= aj * m1
             tq[j, 2] -= aj * m2
         f[i, 0] += F0
         f[i, 1] += F1
         f[i, 2] += F2
+        if turned:
+            F0, F1 = _turn(cr, -sr, F0, F1)
         f[j, 0] -= F0
         f[j, 1] -= F1
         f[j, 2] -= F2
@@ -187,18 +215,19 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
     kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
     velocity, spin, wall_species, near, touch, xi = (walls.velocity, walls.spin, walls.species, walls.near,
                                                      walls.touch, walls.xi)
+    span = walls.span
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
     events = 0
     for i in range(i0, i1):
         if near[i] != 0:
             events += _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside,
-                                   velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq,
+                                   span, velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq,
                                    dt, tension, friction, wall_bridge, wall_event, lpar, lint)
     return events
 
 
 @njit(cache=True)
-def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, velocity,
+def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, span, velocity,
                  spin, wall_species, near_mask, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt, tension,
                  friction, wall_bridge, wall_event, lpar, lint):
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -212,7 +241,7 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
     for w in range(kind.shape[0]):
         if not (near >> w) & 1:
             continue
-        dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, w, x0, x1, x2)
+        dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, span, w, x0, x1, x2)
         overlap = ri - dist
         if overlap <= 0.0:
             if touch[i, w]:
@@ -270,7 +299,7 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, shift, bridge, event, lpar, lint, counts, wall_bridge, wall_event):
+def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, lpar, lint, counts, wall_bridge, wall_event):
     """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]; in a wet scene
     (the liquid arguments are not None) also capillary forces, with the formations and ruptures found by
     chunk c counted in counts[c]."""
@@ -295,7 +324,7 @@ def force_pass(P, F, NL, T, params, walls, shift, bridge, event, lpar, lint, cou
                 tq[i, 1] = 0.0
                 tq[i, 2] = 0.0
         found = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
-                            touch, xi, T, f, tq, dt, tension, friction, shift, bridge, event, lpar, lint)
+                            touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, lpar, lint)
         if walls is not None:
             found += _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq, dt,
                                  tension, friction, wall_bridge, wall_event, lpar, lint)
@@ -304,16 +333,17 @@ def force_pass(P, F, NL, T, params, walls, shift, bridge, event, lpar, lint, cou
 
 
 @njit(cache=True, parallel=True)
-def kick(P, F, params, drift, max_disp2):
-    """Half kick v += ½Δt (F/m + g) (and ω += ½Δt τ/I); with ``drift`` also x += Δt v, recording each
-    chunk's largest squared displacement since the last neighbour build in ``max_disp2``."""
+def kick(P, F, params, drift, max_disp2, walls):
+    """Half kick v += ½Δt (F/m + g) (and ω += ½Δt τ/I); with ``drift`` also x += Δt v (a fixed particle
+    with a carrier wall moves rigidly with it instead), recording each chunk's largest squared
+    displacement since the last neighbour build in ``max_disp2``."""
     h = 0.5 * params[DT]
     dt = params[DT]
     g0, g1, g2 = params[GX], params[GY], params[GZ]
     rotate = params[ROTATE] != 0.0
     # plain local arrays: numba's parfor drops writes made through a tuple attribute
     pos, vel, omega, start = P.pos, P.vel, P.omega, P.pos_at_build
-    inv_mass, inv_inertia = P.inv_mass, P.inv_inertia
+    inv_mass, inv_inertia, carrier = P.inv_mass, P.inv_inertia, P.carrier
     force, torque, bounds = F.force, F.torque, F.bounds
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
@@ -344,9 +374,12 @@ def kick(P, F, params, drift, max_disp2):
                     omega[i, 1] += h * t1 * ii
                     omega[i, 2] += h * t2 * ii
             if drift:
-                pos[i, 0] += dt * vel[i, 0]
-                pos[i, 1] += dt * vel[i, 1]
-                pos[i, 2] += dt * vel[i, 2]
+                if walls is not None and im == 0.0 and carrier[i] >= 0:
+                    carry_with_wall(walls, carrier[i], pos, vel, omega, i, dt)
+                else:
+                    pos[i, 0] += dt * vel[i, 0]
+                    pos[i, 1] += dt * vel[i, 1]
+                    pos[i, 2] += dt * vel[i, 2]
                 e0 = pos[i, 0] - start[i, 0]
                 e1 = pos[i, 1] - start[i, 1]
                 e2 = pos[i, 2] - start[i, 2]
@@ -364,6 +397,7 @@ def _permute_particles(P, walls, liquid, S, order):
     permute_rows(P.inv_inertia, order, S.v1)
     permute_rows(P.species, order, S.i32)
     permute_rows(P.ids, order, S.i64)
+    permute_rows(P.carrier, order, S.i32)
     if walls is not None:
         permute_rows(walls.near, order, S.i64)
         permute_rows(walls.touch, order, S.w1)
@@ -396,9 +430,20 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
     """Neighbour rebuild: wrap periodic centres, (every few builds) re-sort the particles along the
     cells, build the new half list, carry the contact history over. Returns a status code; on
     GROW_* nothing is lost and the caller grows the arrays and calls again."""
-    if periodic is not None:
-        wrap_periodic(P.pos, periodic)
     n = P.pos.shape[0]
+    friction = params[FRICTION] != 0.0
+    sector = False
+    if periodic is not None:
+        sector = periodic.sector[0] > 0.0
+        if sector:
+            if walls is not None:
+                turned = wrap_sector(P.pos, P.vel, P.omega, walls.xi, periodic, S.wrap)
+            else:
+                turned = wrap_sector(P.pos, P.vel, P.omega, None, periodic, S.wrap)
+            if turned:
+                turn_history(NL, periodic, S.wrap, friction)
+        else:
+            wrap_periodic(P.pos, periodic)
     n_cells = layout_grid(P.pos, params[CELL], periodic, grid)
     bin_particles(P.pos, grid, n_cells)
     interval = int(params[SORT_INTERVAL])
@@ -411,13 +456,16 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         permute_rows(grid.cell_of, grid.order, S.i64)
         for k in range(n):
             grid.items[k] = k
-    n_pairs = build_pairs(P.pos, P.radius, params[REACH], grid, periodic, NS.start, NS.j, NS.image)
+    n_pairs = build_pairs(P.pos, P.radius, P.inv_mass, params[REACH], grid, periodic, NS.start, NS.j, NS.image)
     if n_pairs < 0:
         if reorder:
             _permute_particles(P, walls, liquid, S, grid.new_of_old)
         counters[NEEDED_PAIRS] = -n_pairs
         return GROW_PAIRS
-    lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, params[FRICTION] != 0.0)
+    if sector:
+        lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, friction, periodic.rotation)
+    else:
+        lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, friction, None)
     copy_list(NS, NL, n_pairs)
     if liquid is not None:
         build_reverse_index(NL, n_pairs)
@@ -426,7 +474,7 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         P.pos_at_build[i, 1] = P.pos[i, 1]
         P.pos_at_build[i, 2] = P.pos[i, 2]
     if walls is not None:
-        mark_near_walls(walls, P.pos, P.radius, params[REACH])
+        mark_near_walls(walls, P.pos, P.radius, P.inv_mass, params[REACH])
     _balance_chunks(NL, F.bounds)
     counters[BUILDS] += 1
     if lost:
@@ -436,12 +484,12 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
 
 
 @njit(cache=True)
-def forces_and_events(P, F, NL, T, params, walls, shift, liquid):
+def forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid):
     """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
     if liquid is None:
-        force_pass(P, F, NL, T, params, walls, shift, None, None, None, None, None, None, None)
+        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None)
     else:
-        force_pass(P, F, NL, T, params, walls, shift, NL.bridge, NL.event, liquid.lpar, liquid.lint,
+        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.lpar, liquid.lint,
                    liquid.counts, liquid.wall_bridge, liquid.wall_event)
         if liquid.counts.sum() > 0:
             event_pass(P.radius, NL, liquid)
@@ -449,14 +497,14 @@ def forces_and_events(P, F, NL, T, params, walls, shift, liquid):
 
 @njit(cache=True)
 def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, shift,
-              liquid):
+              rot, liquid):
     """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
     half_skin = 0.5 * params[SKIN]
     for step in range(n_steps):
         rebuild_now = pending and step == 0
         if not rebuild_now:
-            kick(P, F, params, True, max_disp2)
+            kick(P, F, params, True, max_disp2, walls)
             moved = math.sqrt(max_disp2.max())
             if walls is not None:
                 moved += move_walls(walls, params[DT])
@@ -465,17 +513,17 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
             status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
             if status != OK:
                 return step, status
-        forces_and_events(P, F, NL, T, params, walls, shift, liquid)
-        kick(P, F, params, False, max_disp2)
+        forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid)
+        kick(P, F, params, False, max_disp2, walls)
         counters[STEPS] += 1
     return n_steps, OK
 
 
 @njit(cache=True)
-def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, liquid, evaluate):
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, rot, liquid, evaluate):
     """First neighbour build and (with ``evaluate``) force evaluation before the first step; a restart
     brings its forces from the saved state instead, so its springs are not incremented twice."""
     status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
     if status == OK and evaluate:
-        forces_and_events(P, F, NL, T, params, walls, shift, liquid)
+        forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid)
     return status

@@ -11,13 +11,24 @@ ANNULUS = 1
 
 
 @njit(cache=True)
-def _insert(radii, kind, lo, hi, r_in, r_out, seed, max_attempts):
-    """Place spheres of the given radii one by one at uniformly random non-overlapping positions inside
-    the region (box [lo, hi], or annulus r_in ≤ ρ ≤ r_out about the z axis through lo, lo[2] ≤ z ≤
-    hi[2]); a cell hash keeps each test local. Returns the number placed and the positions."""
+def _seam_distance(rho, angle):
+    """Distance of a point at radius ρ, angle ``angle`` ≥ 0 from a seam (the half-plane at angle 0)."""
+    if angle >= 0.5 * math.pi:
+        return rho
+    return rho * math.sin(angle)
+
+
+@njit(cache=True)
+def insert(radii, kind, lo, hi, r_in, r_out, phi_max, seed, max_attempts, pos, first):
+    """Random sequential insertion: place spheres first, first+1, … at uniformly random positions inside
+    the region (box [lo, hi], or annulus r_in ≤ ρ ≤ r_out, 0 ≤ φ < phi_max about the z axis through lo,
+    lo[2] ≤ z ≤ hi[2]) that overlap none placed before (pos[:first] are given); a cell hash keeps each
+    test local. In a sector (phi_max < 2π) a sphere also keeps clear of the two seams, so that it
+    overlaps no periodic image. Stops at the first sphere that finds no room in ``max_attempts`` tries
+    (a failure for the caller to report, or how a layer is filled to saturation). Returns the number
+    placed and the positions."""
     np.random.seed(seed)
     n = radii.shape[0]
-    pos = np.zeros((n, 3))
     rmax = radii.max()
     size = 2.0 * rmax
     if kind == BOX:
@@ -33,6 +44,14 @@ def _insert(radii, kind, lo, hi, r_in, r_out, seed, max_attempts):
     head = -np.ones(nx * ny * nz, np.int64)
     nxt = -np.ones(n, np.int64)
     for i in range(n):
+        if i < first:
+            cx = min(nx - 1, max(0, int((pos[i, 0] - blo0) / sx)))
+            cy = min(ny - 1, max(0, int((pos[i, 1] - blo1) / sy)))
+            cz = min(nz - 1, max(0, int((pos[i, 2] - blo2) / sz)))
+            c = (cz * ny + cy) * nx + cx
+            nxt[i] = head[c]
+            head[c] = i
+            continue
         r = radii[i]
         placed = False
         for attempt in range(max_attempts):
@@ -43,7 +62,10 @@ def _insert(radii, kind, lo, hi, r_in, r_out, seed, max_attempts):
                 a = r_in + r
                 b = r_out - r
                 rho = math.sqrt(a * a + np.random.random() * (b * b - a * a))
-                phi = 2.0 * math.pi * np.random.random()
+                phi = phi_max * np.random.random()
+                if phi_max < 2.0 * math.pi:
+                    if _seam_distance(rho, phi) < r or _seam_distance(rho, phi_max - phi) < r:
+                        continue
                 x = lo[0] + rho * math.cos(phi)
                 y = lo[1] + rho * math.sin(phi)
             z = lo[2] + r + np.random.random() * (hi[2] - lo[2] - 2 * r)
@@ -92,7 +114,7 @@ def generate(particles_table, geometry, seed):
         lo = np.array(region["center"], float)
         hi = lo + np.array([0.0, 0.0, region["height"]])
         kind, r_in, r_out = ANNULUS, region["radius_inner"], region["radius_outer"]
-    placed, pos = _insert(radii, kind, lo, hi, r_in, r_out, int(seed), 2000)
+    placed, pos = insert(radii, kind, lo, hi, r_in, r_out, 2.0 * math.pi, int(seed), 2000, np.zeros((count, 3)), 0)
     if placed < count:
         raise SceneError("particles.count", f"only {placed} particles fit in the region without overlap "
                          "(enlarge particles.region or lower the count)", count)

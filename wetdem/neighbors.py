@@ -5,12 +5,13 @@ rebuilt when a particle has moved more than half the skin since the last build, 
 interaction range can be missed in between. Pairs found through a periodic boundary carry the image
 code of j (translation table in :class:`~wetdem.state.Periodic`).
 """
+import math
 from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
-from .state import NO_IMAGE
+from .state import NO_IMAGE, ROTATE_BACK, ROTATE_ON
 
 Grid = namedtuple("Grid", [
     "cell_start",   # (cap + 1,) int64, CSR offsets of the cells
@@ -23,7 +24,7 @@ Grid = namedtuple("Grid", [
     "size",         # (3,) m, cell edge per axis
 ])
 
-Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3", "w3f"])
+Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3", "w3f", "wrap"])
 
 
 def make_grid(n, cell_capacity):
@@ -34,7 +35,8 @@ def make_grid(n, cell_capacity):
 
 def make_scratch(n, n_walls):
     return Scratch(np.zeros((n, 3)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int32),
-                   np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)), np.zeros((n, n_walls)))
+                   np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)), np.zeros((n, n_walls)),
+                   np.full(n, NO_IMAGE, np.int8))
 
 
 @njit(cache=True)
@@ -69,6 +71,17 @@ def layout_grid(pos, cell_size, periodic, grid):
         if total <= cap:
             return total
         size *= 1.2
+
+
+@njit(cache=True, inline="always")
+def _seam_distance(x, y, c, s):
+    """Distance of the point (x, y) from the seam half-plane at angle ψ (cos ψ = c, sin ψ = s) about the
+    z axis, for a point on the inner side of the sector (angle measured from that seam into it)."""
+    along = x * c + y * s
+    across = abs(y * c - x * s)
+    if along >= 0.0:
+        return across
+    return math.sqrt(x * x + y * y)
 
 
 @njit(cache=True)
@@ -108,8 +121,41 @@ def bin_particles(pos, grid, n_cells):
 
 
 @njit(cache=True)
-def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
-    """Half Verlet list of all pairs i < j with |x_i − x_j| < r_i + r_j + reach (full 27-cell stencil).
+def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner, image, count):
+    """Pairs of i with the particles j > i near the point q (i's centre turned across a seam): their
+    distance |q − x_j| is the distance from i to j's image of code ``code``. Returns the new count."""
+    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
+    cap = partner.shape[0]
+    cx = _cell_coord(q0, grid.origin[0], grid.size[0], nx)
+    cy = _cell_coord(q1, grid.origin[1], grid.size[1], ny)
+    cz = _cell_coord(q2, grid.origin[2], grid.size[2], nz)
+    ri = radius[i]
+    fixed = inv_mass[i] == 0.0
+    for z in range(max(cz - 1, 0), min(cz + 2, nz)):
+        for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for x in range(max(cx - 1, 0), min(cx + 2, nx)):
+                cell = (z * ny + y) * nx + x
+                for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
+                    j = grid.items[k]
+                    if j <= i or (fixed and inv_mass[j] == 0.0):
+                        continue
+                    e0 = q0 - pos[j, 0]
+                    e1 = q1 - pos[j, 1]
+                    e2 = q2 - pos[j, 2]
+                    cut = ri + radius[j] + reach
+                    if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
+                        if count < cap:
+                            partner[count] = j
+                            image[count] = code
+                        count += 1
+    return count
+
+
+@njit(cache=True)
+def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, image):
+    """Half Verlet list of all pairs i < j with |x_i − x_j| < r_i + r_j + reach (full 27-cell stencil),
+    through the periodic box faces or the seams of a sector; pairs of two fixed particles are left out
+    (they exert nothing on each other that could move them).
 
     Returns the number of pairs, or −(needed) when ``partner`` is too small (nothing is lost then:
     the caller grows the arrays and builds again)."""
@@ -117,8 +163,18 @@ def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
     cap = partner.shape[0]
     count = 0
+    sector = 0.0
+    if periodic is not None:
+        sector = periodic.sector[0]
+    r_largest = 0.0
+    ca, sa = 1.0, 0.0
+    if sector > 0.0:
+        for i in range(n):
+            r_largest = max(r_largest, radius[i])
+        ca, sa = math.cos(sector), math.sin(sector)
     for i in range(n):
         start[i] = count
+        fixed = inv_mass[i] == 0.0
         c = grid.cell_of[i]
         cx = c % nx
         cy = (c // nx) % ny
@@ -166,7 +222,7 @@ def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
                     cell = (z * ny + y) * nx + x
                     for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
                         j = grid.items[k]
-                        if j <= i:
+                        if j <= i or (fixed and inv_mass[j] == 0.0):
                             continue
                         e0 = d0 - pos[j, 0]
                         e1 = d1 - pos[j, 1]
@@ -177,6 +233,16 @@ def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
                                 partner[count] = j
                                 image[count] = code
                             count += 1
+        if sector > 0.0:
+            # i near the seam φ = 0 meets j near φ = α through j's image turned by −α, and i near the
+            # seam φ = α meets j near φ = 0 through j's image turned by +α
+            cut = ri + r_largest + reach
+            if _seam_distance(xi0, xi1, 1.0, 0.0) < cut:
+                count = _seam_scan(i, ca * xi0 - sa * xi1, sa * xi0 + ca * xi1, xi2, ROTATE_BACK, radius, inv_mass,
+                                   reach, pos, grid, partner, image, count)
+            if _seam_distance(xi0, xi1, ca, sa) < cut:
+                count = _seam_scan(i, ca * xi0 + sa * xi1, -sa * xi0 + ca * xi1, xi2, ROTATE_ON, radius, inv_mass,
+                                   reach, pos, grid, partner, image, count)
     start[n] = count
     if count > cap:
         return -count
@@ -184,13 +250,15 @@ def build_pairs(pos, radius, reach, grid, periodic, start, partner, image):
 
 
 @njit(cache=True)
-def carry_history(old, new, n_new, new_of_old, reorder, friction):
+def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
     """Copy the history of every touching or bridged pair of the old list into the new list.
 
     Pair indices are mapped through the re-sort (``new_of_old``); a pair whose order flips (i > j)
-    gets its antisymmetric history (the tangential spring ξ) negated and its two bridge shares
-    swapped. Returns the number of touching or bridged pairs that the new list lacks (0 unless the
-    reach is broken; the caller stops the run rather than lose a contact or its liquid)."""
+    gets its antisymmetric history (the tangential spring ξ, kept in i's frame) negated and its two
+    bridge shares swapped; across a sector seam (``rotation``: the image rotations, None without a
+    sector) the flipped spring is also turned into j's frame, ξ ← −R_cᵀ ξ. Returns the number of
+    touching or bridged pairs that the new list lacks (0 unless the reach is broken; the caller stops
+    the run rather than lose a contact or its liquid)."""
     n = old.start.shape[0] - 1
     old_touch, old_j, old_xi, old_bridge, old_share = old.touch, old.j, old.xi, old.bridge, old.share
     new_touch, new_j, new_start, new_xi, new_bridge, new_share = (new.touch, new.j, new.start, new.xi,
@@ -234,8 +302,12 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction):
                 continue
             new_touch[found] = old_touch[k]
             if friction:
-                new_xi[found, 0] = sign * old_xi[k, 0]
-                new_xi[found, 1] = sign * old_xi[k, 1]
+                x0, x1 = old_xi[k, 0], old_xi[k, 1]
+                if rotation is not None and sign < 0.0 and old.image[k] != NO_IMAGE:
+                    c, s = rotation[old.image[k], 0], rotation[old.image[k], 1]
+                    x0, x1 = c * x0 + s * x1, c * x1 - s * x0
+                new_xi[found, 0] = sign * x0
+                new_xi[found, 1] = sign * x1
                 new_xi[found, 2] = sign * old_xi[k, 2]
             if bridged:
                 new_bridge[found] = old_bridge[k]
@@ -294,6 +366,64 @@ def permute_rows(a, order, tmp):
         tmp[k] = a[order[k]]
     for k in range(n):
         a[k] = tmp[k]
+
+
+@njit(cache=True, inline="always")
+def _turn(c, s, a, i):
+    """Rotate row i of the (N, 3) array ``a`` about the z axis by the angle with cosine c and sine s."""
+    x, y = a[i, 0], a[i, 1]
+    a[i, 0] = c * x - s * y
+    a[i, 1] = s * x + c * y
+
+
+@njit(cache=True)
+def wrap_sector(pos, vel, omega, wall_xi, periodic, wrap):
+    """Turn every centre that has left the sector 0 ≤ φ < α back into it (by ±α about the z axis), its
+    velocity, angular velocity and particle-wall springs with it (the cell's walls are symmetric about
+    that axis). ``wrap[i]`` records the turn as an image code (NO_IMAGE: none). Returns how many turned."""
+    alpha = periodic.sector[0]
+    rot = periodic.rotation
+    turned = 0
+    for i in range(pos.shape[0]):
+        phi = math.atan2(pos[i, 1], pos[i, 0])
+        if phi < 0.0:
+            code = ROTATE_ON
+        elif phi >= alpha:
+            code = ROTATE_BACK
+        else:
+            wrap[i] = NO_IMAGE
+            continue
+        wrap[i] = code
+        turned += 1
+        c, s = rot[code, 0], rot[code, 1]
+        _turn(c, s, pos, i)
+        _turn(c, s, vel, i)
+        _turn(c, s, omega, i)
+        if wall_xi is not None:
+            for w in range(wall_xi.shape[1]):
+                x, y = wall_xi[i, w, 0], wall_xi[i, w, 1]
+                wall_xi[i, w, 0] = c * x - s * y
+                wall_xi[i, w, 1] = s * x + c * y
+    return turned
+
+
+@njit(cache=True)
+def turn_history(nl, periodic, wrap, friction):
+    """Bring the old list up to date with the turns of ``wrap_sector``: a pair's image code becomes that
+    of j's image as seen from the turned i (angle + ψ_i − ψ_j), and its spring, kept in i's frame, turns
+    with i: ξ ← R(ψ_i) ξ. Then ``carry_history`` sees a list consistent with the new positions."""
+    rot = periodic.rotation
+    n = nl.start.shape[0] - 1
+    for i in range(n):
+        wi = wrap[i] - NO_IMAGE
+        for k in range(nl.start[i], nl.start[i + 1]):
+            wj = wrap[nl.j[k]] - NO_IMAGE
+            if wi == 0 and wj == 0:
+                continue
+            nl.image[k] = nl.image[k] + wi - wj
+            if friction and wi != 0:
+                c, s = rot[wrap[i], 0], rot[wrap[i], 1]
+                _turn(c, s, nl.xi, k)
 
 
 @njit(cache=True)

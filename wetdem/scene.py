@@ -80,6 +80,10 @@ WALL = Table({
     "velocity": Key("vec3", "m/s", "translational wall velocity", [0.0, 0.0, 0.0]),
     "angular_velocity": Key("float", "rad/s",
                             "spin about the plane normal / cylinder axis through point", 0.0),
+    "radius_min": Key("float", "m", "plane: contact only where the centre's distance from the normal through "
+                      "point is at least this (a ring)", 0.0, low=0.0),
+    "radius_max": Key("float", "m", "plane: ... and below this (a disc); default: unbounded",
+                      positive=True),
     "species": Key("str", doc="wall material (a species name); default: the first species", default=""),
 })
 
@@ -183,7 +187,35 @@ SCHEMA = Table({
     "walls": TableList(WALL, "extra analytic walls"),
     "output": Table({
         "checkpoint": Key("bool", doc="write checkpoint.npz at the end of wetdem run", default=True),
+        "fields": Key("bool", doc="write fields.nc (coarse-grained fields, see [fields]) at the end of wetdem run",
+                      default=True),
+        "vtk_interval": Key("float", "s", "interval of VTK particle snapshots DIR/vtk/particles_NNNN.vtp for "
+                            "ParaView (0 = none)", 0.0, low=0.0),
     }),
+    "fields": Table({
+        "coordinates": Key("choice", doc="bins: rz (cylindrical, averaged over the azimuth), xz (averaged over y) "
+                           "or xyz; auto = rz for the split-bottom cell, else xz", default="auto",
+                           choices=("auto", "rz", "xz", "xyz")),
+        "method": Key("choice", doc="coarse-graining: centre (a particle in the bin of its centre), gaussian "
+                      "(standard deviation width, cut at 3 width) or lucy (range 2 width)", default="gaussian",
+                      choices=("centre", "gaussian", "lucy")),
+        "width": Key("float", "m", "kernel width w; auto = the mean particle radius", "auto", positive=True,
+                     auto=True),
+        "bin_size": Key("float", "m", "bin edge, rounded so that whole bins fill each range; auto = the mean "
+                        "particle diameter", "auto", positive=True, auto=True),
+        "r_range": Key("floats", "m", "rz: [r_min, r_max]; default: [inner_radius, outer_radius] of the cell "
+                       "(else 0 to the outermost particle)"),
+        "x_range": Key("floats", "m", "[x_min, x_max]; default: the box (else the particles' extent)"),
+        "y_range": Key("floats", "m", "[y_min, y_max]; default: the box (else the particles' extent)"),
+        "z_range": Key("floats", "m", "[z_min, z_max]; default: the box, 0 to height in the cell (else the "
+                       "particles' extent)"),
+        "interval": Key("float", "s", "time between accumulated snapshots; auto = the contact time t_c (at most "
+                        "simulation.output_interval)", "auto", positive=True, auto=True),
+        "start": Key("float", "s", "start of the averaging window, from the start of the run; auto = half the "
+                     "run's duration", "auto", low=0.0, auto=True),
+        "end": Key("float", "s", "end of the averaging window, from the start of the run; auto = the end of the "
+                   "run", "auto", positive=True, auto=True),
+    }, "coarse-grained fields of wetdem run (fields.nc; docs/fields.md)"),
 })
 
 
@@ -407,6 +439,20 @@ def _check_consistency(d, base_dir):
                                  geo["upper"][a])
     elif any(geo["periodic"]):
         raise SceneError("geometry.periodic", "needs geometry.kind = 'box'", geo["periodic"])
+    if geo["kind"] == "split-bottom":
+        from .geometry.split_bottom import check_geometry
+        check_geometry(geo)
+        reg = parts["region"]
+        if generated and (reg["kind"] != "box" or reg["lower"] is not None or reg["upper"] is not None):
+            raise SceneError("particles.region", "the split-bottom cell is filled over its whole sector up to "
+                             "geometry.height; leave the region out")
+        if geo["sector_deg"] < 360.0:
+            for i, w in enumerate(d["walls"]):
+                symmetric = (w["type"] == "cylinder" and w["axis"][:2] == [0.0, 0.0] and w["point"][:2] == [0.0, 0.0]) or \
+                            (w["type"] == "plane" and w["normal"][:2] == [0.0, 0.0] and w["velocity"][:2] == [0.0, 0.0])
+                if not symmetric:
+                    raise SceneError(f"walls[{i}]", "a sector cell accepts only walls symmetric about its z axis "
+                                     "(planes normal to z, cylinders on the axis)")
     for key in ("wall_species",):
         if geo[key] and geo[key] not in names:
             raise SceneError(f"geometry.{key}", f"unknown species; known: {', '.join(names)}", geo[key])
@@ -450,4 +496,6 @@ def load_scene(source, overrides=None):
     resolved = _resolve_table("", SCHEMA, data)
     _check_consistency(resolved, base_dir)
     _check_liquid(resolved)
+    from .fields import check_fields_table
+    check_fields_table(resolved)
     return Scene(resolved, name, base_dir, overrides)

@@ -80,6 +80,11 @@ class ParticleView:
         return self._user(self._sim.P.species)
 
     @property
+    def carriers(self):
+        """Wall whose motion each particle follows (−1: a free particle; else a fixed rough-wall particle)."""
+        return self._user(self._sim.P.carrier)
+
+    @property
     def forces(self):
         return self._user(self._sim.F.force.sum(axis=0))
 
@@ -105,8 +110,10 @@ class ParticleView:
 
 
 def _initial_particles(scene, species_index):
-    """Centres, radii, velocities, angular velocities and species rows from the scene's [particles]."""
+    """Centres, radii, velocities, angular velocities, species rows and carrier walls (−1: a free
+    particle; else the wall a fixed rough-wall particle moves with) from the scene's [particles]."""
     parts = scene["particles"]
+    geo = scene["geometry"]
     history = None
     if parts["start"] is not None:
         import os
@@ -119,12 +126,17 @@ def _initial_particles(scene, species_index):
                 raise SceneError("particles.start", f"the saved state uses species '{name}' that this scene "
                                  "does not define", parts["start"])
         spc = np.array([species_index[names[k]] for k in history["species"]], np.int32)
-        return pos, radii, vel, omega, spc, history
+        carrier = history["carrier"] if "carrier" in history else np.full(len(radii), -1, np.int32)
+        return pos, radii, vel, omega, spc, carrier.astype(np.int32), history
     if parts["positions"] is not None:
         pos = np.array(parts["positions"], float)
         radii = np.array(parts["radii"], float)
+        carrier = np.full(len(radii), -1, np.int32)
+    elif geo["kind"] == "split-bottom":
+        pos, radii, carrier = split_bottom.fill(parts, geo, scene["simulation"]["seed"])
     else:
-        pos, radii = generate(parts, scene["geometry"], scene["simulation"]["seed"])
+        pos, radii = generate(parts, geo, scene["simulation"]["seed"])
+        carrier = np.full(len(radii), -1, np.int32)
     n = len(radii)
     vel = np.array(parts["velocities"], float) if parts["velocities"] is not None else np.zeros((n, 3))
     omega = (np.array(parts["angular_velocities"], float) if parts["angular_velocities"] is not None
@@ -135,7 +147,8 @@ def _initial_particles(scene, species_index):
         spc = np.full(n, species_index[names or first], np.int32)
     else:
         spc = np.array([species_index[s] for s in names], np.int32)
-    return pos, radii, vel, omega, spc, history
+    spc[carrier >= 0] = species_index[geo["wall_species"] or first]
+    return pos, radii, vel, omega, spc, carrier, history
 
 
 PARTICLES_PER_THREAD = 10_000
@@ -162,22 +175,24 @@ class Simulation:
         self.species_names = [s["name"] for s in self.scene.species]
         species_index = {name: k for k, name in enumerate(self.species_names)}
         self.tables = pair_tables(self.scene.species)
-        pos, radii, vel, omega, spc, history = _initial_particles(self.scene, species_index)
+        pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index)
         density = np.array([s["density"] for s in self.scene.species])[spc]
         mass = density * 4.0 / 3.0 * math.pi * radii ** 3
+        free = carrier < 0
         n = len(radii)
         self.threads = choose_threads(self._requested_threads, n)
         numba.set_num_threads(self.threads)
         self.P = Particles(pos=np.ascontiguousarray(pos), vel=np.ascontiguousarray(vel),
-                           omega=np.ascontiguousarray(omega), radius=radii.copy(), inv_mass=1.0 / mass,
-                           inv_inertia=1.0 / (0.4 * mass * radii ** 2), species=spc,
-                           ids=np.arange(n, dtype=np.int64), pos_at_build=pos.copy())
+                           omega=np.ascontiguousarray(omega), radius=radii.copy(), inv_mass=np.where(free, 1.0 / mass, 0.0),
+                           inv_inertia=np.where(free, 1.0 / (0.4 * mass * radii ** 2), 0.0), species=spc,
+                           ids=np.arange(n, dtype=np.int64), carrier=carrier.copy(), pos_at_build=pos.copy())
         self.wall_list = wall_tables(self.scene)
         self.walls = make_walls(self.wall_list, species_index, n) if self.wall_list else None
         self.periodic = self._periodic()
         geo = self.scene["geometry"]
         self.cell_angular_velocity = split_bottom.angular_velocity(geo) if geo["kind"] == "split-bottom" else 0.0
         self.shift = None if self.periodic is None else self.periodic.shift
+        self.rot = None if self.periodic is None else self.periodic.rotation
         self.contact_time = shortest_contact_time(self.tables, spc, mass)  # of the material, also for normal = none
         dt = sim_t["dt"]
         self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
@@ -195,6 +210,8 @@ class Simulation:
         reach = self.skin + self.interaction_range
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)
+        if geo["kind"] == "split-bottom":
+            split_bottom.check_sector_width(geo, cell)
         g = sim_t["gravity"]
         self.params = np.zeros(engine.N_PARAMS)
         self.params[[engine.DT, engine.GX, engine.GY, engine.GZ]] = [self.dt, g[0], g[1], g[2]]
@@ -263,6 +280,9 @@ class Simulation:
 
     def _periodic(self):
         geo = self.scene["geometry"]
+        if geo["kind"] == "split-bottom":
+            alpha = split_bottom.sector_angle(geo)
+            return None if alpha is None else sector_periodic(alpha)
         if geo["kind"] != "box" or not any(geo["periodic"]):
             return None
         lower = np.array(geo["lower"], float)
@@ -321,7 +341,8 @@ class Simulation:
         were, so that a restart continues the same trajectory)."""
         while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
                                               self.tables, self.params, self.counters, self.walls,
-                                              self.periodic, self.shift, self.liquid, saved_forces is None)):
+                                              self.periodic, self.shift, self.rot, self.liquid,
+                                              saved_forces is None)):
             pass
         if saved_forces is not None:
             self.F.force[:] = 0.0
@@ -345,7 +366,8 @@ class Simulation:
         while n_steps > 0:
             done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
                                             self.scratch, self.tables, self.params, self.counters,
-                                            self.max_disp2, self.walls, self.periodic, self.shift, self.liquid)
+                                            self.max_disp2, self.walls, self.periodic, self.shift, self.rot,
+                                            self.liquid)
             self.step_count += done
             n_steps -= done
             pending = self._check_status(status)
@@ -360,7 +382,9 @@ class Simulation:
 
     def run(self, duration=None, observers=(), progress=None):
         """Run for ``duration`` seconds (default: the scene's simulation.duration); each observer is
-        called as ``observer(sim)`` after every chunk of steps and at the end."""
+        called as ``observer(sim)`` at the start, at every output interval and at the end — or, when it has
+        an attribute ``interval_steps``, at the start, at every multiple of that many steps and at the end
+        (chunks stop there too; wetdem.fields.FieldRecorder, wetdem.io.vtk.VtkWriter)."""
         from .progress import Progress
         duration = self.scene["simulation"]["duration"] if duration is None else duration
         total_steps = int(round(duration / self.dt))
@@ -368,10 +392,12 @@ class Simulation:
         bar = Progress(total_steps, self.dt, len(self.particles), enabled=show)
         out_every = max(1, int(round(self.scene["simulation"]["output_interval"] / self.dt)))
         chunk, done = min(out_every, 50), 0
+        every = [max(1, int(getattr(obs, "interval_steps", 0) or out_every)) for obs in observers]
+        stops = sorted(set(every) | {out_every})
         for obs in observers:
             obs(self)
         while done < total_steps:
-            n = min(chunk, total_steps - done, out_every - self.step_count % out_every)
+            n = min(chunk, total_steps - done, min(c - self.step_count % c for c in stops))
             t0 = _time.perf_counter()
             self.advance(n)
             elapsed = _time.perf_counter() - t0
@@ -380,15 +406,29 @@ class Simulation:
                 chunk = min(chunk * 2, 1_000_000)
             elif elapsed > 0.5 and chunk > 1:
                 chunk = max(1, chunk // 2)
-            if self.step_count % out_every == 0 or done == total_steps:
-                for obs in observers:
+            for obs, c in zip(observers, every):
+                if self.step_count % c == 0 or done == total_steps:
                     obs(self)
             bar.update(done)
         bar.close()
 
     def settle(self):
         """Run until the mean kinetic energy per particle falls below particles.settle_kinetic_energy
-        (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed."""
+        (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed. The walls stand
+        still while the particles settle (a shear cell is filled at rest)."""
+        if self.walls is None:
+            self._settle()
+            return
+        spin, velocity = self.walls.spin.copy(), self.walls.velocity.copy()
+        self.walls.spin[:] = 0.0
+        self.walls.velocity[:] = 0.0
+        try:
+            self._settle()
+        finally:
+            self.walls.spin[:] = spin
+            self.walls.velocity[:] = velocity
+
+    def _settle(self):
         parts = self.scene["particles"]
         threshold = parts["settle_kinetic_energy"]
         if threshold == "auto":
@@ -450,9 +490,10 @@ class Simulation:
         xi = self.NL.xi[:n_pairs][touch] if self.friction else np.zeros((len(pairs), 3))
         return pairs, xi
 
-    def history_pairs(self):
+    def history_pairs(self, with_images=False):
         """Every pair with history (touching or bridged): user indices (M, 2), touch flags, springs
-        (M, 3) [m], bridge volumes (M,) [m³] and the two shares (M, 2) [m³]."""
+        (M, 3) [m] in the first particle's frame, bridge volumes (M,) [m³] and the two shares (M, 2) [m³]
+        (and with ``with_images`` the image code of the second particle as seen from the first)."""
         n_pairs = self.NL.start[-1]
         keep = self.NL.touch[:n_pairs] == 1
         if self.wet:
@@ -462,7 +503,10 @@ class Simulation:
         xi = self.NL.xi[:n_pairs][keep] if self.friction else np.zeros((m, 3))
         bridge = self.NL.bridge[:n_pairs][keep] if self.wet else np.zeros(m)
         share = self.NL.share[:n_pairs][keep] if self.wet else np.zeros((m, 2))
-        return pairs, self.NL.touch[:n_pairs][keep].copy(), xi, bridge, share
+        touch = self.NL.touch[:n_pairs][keep].copy()
+        if with_images:
+            return pairs, touch, xi, bridge, share, self.NL.image[:n_pairs][keep].copy()
+        return pairs, touch, xi, bridge, share
 
     def bridges(self):
         """(M, 2) user indices of the bridged pairs and their volumes (M,) [m³]."""

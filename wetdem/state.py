@@ -16,6 +16,7 @@ Particles = namedtuple("Particles", [
     "inv_inertia",    # (N,) 1/(kg m^2), solid sphere I = 2/5 m r^2
     "species",        # (N,) int32, row of the pair tables
     "ids",            # (N,) int64, user index of each stored particle
+    "carrier",        # (N,) int32, wall whose rigid motion a fixed particle follows (−1: none)
     "pos_at_build",   # (N, 3) m, centres at the last neighbour build (unwrapped)
 ])
 
@@ -48,6 +49,8 @@ Walls = namedtuple("Walls", [
     "spin",           # (W,) rad/s about direction through point
     "species",        # (W,) int32
     "point_at_build", # (W, 3) m, wall points at the last neighbour build
+    "span",           # (W, 2) m, plane: radial range [r_min, r_max) about its normal through point
+    "span_at_build",  # (W, 2) m, the span widened by the reach (for the near-wall marks)
     "near",           # (N,) int64, bit w set: the particle was within reach of wall w at the last build
     "touch",          # (N, W) uint8, particle-wall contact flags (history, in particle order)
     "xi",             # (N, W, 3) m, particle-wall tangential springs

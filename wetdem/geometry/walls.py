@@ -1,4 +1,5 @@
-"""Analytic wall primitives: infinite plane and cylinder (particles inside or outside).
+"""Analytic wall primitives: plane (optionally limited to a disc or ring about its normal through its
+point, r_min ≤ ρ < r_max) and cylinder (particles inside or outside).
 
 A wall may translate with a constant velocity and spin with a constant angular velocity about its
 own normal (plane) or axis (cylinder) through its point; spinning leaves the surface in place and only
@@ -16,11 +17,13 @@ CYLINDER = 1
 
 
 @njit(cache=True, inline="always")
-def wall_distance(kind, point, direction, radius, inside, w, x0, x1, x2):
+def wall_distance(kind, point, direction, radius, inside, span, w, x0, x1, x2):
     """Distance from a centre to wall ``w``'s surface and the unit normal from the wall to the centre.
 
-    Plane: d = (x − p)·n̂.  Cylinder of radius R about axis ê through p, with ρ the distance of x from
-    the axis: inside d = R − ρ, n̂ towards the axis; outside d = ρ − R, n̂ away from it.
+    Plane: d = (x − p)·n̂, for a centre whose distance ρ from the normal through p lies in the plane's
+    span [r_min, r_max) (elsewhere d = ∞: no contact).  Cylinder of radius R about axis ê through p, with
+    ρ the distance of x from the axis: inside d = R − ρ, n̂ towards the axis; outside d = ρ − R, n̂ away
+    from it.
     """
     p0 = x0 - point[w, 0]
     p1 = x1 - point[w, 1]
@@ -28,6 +31,14 @@ def wall_distance(kind, point, direction, radius, inside, w, x0, x1, x2):
     e0, e1, e2 = direction[w, 0], direction[w, 1], direction[w, 2]
     along = p0 * e0 + p1 * e1 + p2 * e2
     if kind[w] == PLANE:
+        lo, hi = span[w, 0], span[w, 1]
+        if lo > 0.0 or hi < math.inf:
+            q0 = p0 - along * e0
+            q1 = p1 - along * e1
+            q2 = p2 - along * e2
+            rho2 = q0 * q0 + q1 * q1 + q2 * q2
+            if rho2 < lo * lo or rho2 >= hi * hi:
+                return math.inf, e0, e1, e2
         return along, e0, e1, e2
     q0 = p0 - along * e0
     q1 = p1 - along * e1
@@ -80,21 +91,54 @@ def move_walls(walls, dt):
 
 
 @njit(cache=True)
-def mark_near_walls(walls, pos, radius, reach):
-    """Bit w of near[i] is set when particle i lies within r_i + reach of wall w (rebuild time), so the
-    force pass tests only those walls; the walls' positions at this build are recorded."""
+def mark_near_walls(walls, pos, radius, inv_mass, reach):
+    """Bit w of near[i] is set when moving particle i lies within r_i + reach of wall w (rebuild time),
+    so the force pass tests only those walls (a plane's span is widened by the reach, since a centre
+    moves less than that between builds); the walls' positions at this build are recorded."""
     n = pos.shape[0]
     for w in range(walls.kind.shape[0]):
         for a in range(3):
             walls.point_at_build[w, a] = walls.point[w, a]
+        walls.span_at_build[w, 0] = max(walls.span[w, 0] - reach, 0.0)
+        walls.span_at_build[w, 1] = walls.span[w, 1] + reach
     for i in range(n):
         mask = 0
-        for w in range(walls.kind.shape[0]):
-            dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius, walls.inside, w,
-                                             pos[i, 0], pos[i, 1], pos[i, 2])
-            if dist < radius[i] + reach:
-                mask |= 1 << w
+        if inv_mass[i] > 0.0:
+            for w in range(walls.kind.shape[0]):
+                dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius,
+                                                 walls.inside, walls.span_at_build, w, pos[i, 0], pos[i, 1], pos[i, 2])
+                if dist < radius[i] + reach:
+                    mask |= 1 << w
         walls.near[i] = mask
+
+
+@njit(cache=True, inline="always")
+def carry_with_wall(walls, w, pos, vel, omega, i, dt):
+    """Move a fixed particle with wall ``w`` over one step: its centre turns by Ω Δt about the wall's
+    axis ê through p (Rodrigues: r' = r cos θ + (ê × r) sin θ + ê (ê·r)(1 − cos θ)) and translates by
+    v_w Δt; its velocity is v_w + Ω ê × r', its angular velocity Ω ê (rigid motion with the wall)."""
+    om = walls.spin[w]
+    e0, e1, e2 = walls.direction[w, 0], walls.direction[w, 1], walls.direction[w, 2]
+    p0, p1, p2 = walls.point[w, 0], walls.point[w, 1], walls.point[w, 2]
+    r0, r1, r2 = pos[i, 0] - p0, pos[i, 1] - p1, pos[i, 2] - p2
+    if om != 0.0:
+        c = math.cos(om * dt)
+        s = math.sin(om * dt)
+        er = e0 * r0 + e1 * r1 + e2 * r2
+        x0 = r0 * c + (e1 * r2 - e2 * r1) * s + e0 * er * (1.0 - c)
+        x1 = r1 * c + (e2 * r0 - e0 * r2) * s + e1 * er * (1.0 - c)
+        x2 = r2 * c + (e0 * r1 - e1 * r0) * s + e2 * er * (1.0 - c)
+        r0, r1, r2 = x0, x1, x2
+    v0, v1, v2 = walls.velocity[w, 0], walls.velocity[w, 1], walls.velocity[w, 2]
+    pos[i, 0] = p0 + r0 + dt * v0
+    pos[i, 1] = p1 + r1 + dt * v1
+    pos[i, 2] = p2 + r2 + dt * v2
+    vel[i, 0] = v0 + om * (e1 * r2 - e2 * r1)
+    vel[i, 1] = v1 + om * (e2 * r0 - e0 * r2)
+    vel[i, 2] = v2 + om * (e0 * r1 - e1 * r0)
+    omega[i, 0] = om * e0
+    omega[i, 1] = om * e1
+    omega[i, 2] = om * e2
 
 
 def wall_tables(scene):
@@ -112,9 +156,12 @@ def wall_tables(scene):
                 normal[axis] = side
                 walls.append(dict(type="plane", point=list(corner), normal=normal, velocity=[0.0] * 3,
                                   angular_velocity=0.0, species=default_species, radius=None, inside=True,
-                                  axis=[0.0, 0.0, 1.0]))
+                                  axis=[0.0, 0.0, 1.0], span=[0.0, math.inf]))
+    elif geo["kind"] == "split-bottom":
+        from .split_bottom import cell_walls
+        walls.extend(cell_walls(geo, default_species))
     for w in scene["walls"]:
-        walls.append(dict(w, species=w["species"] or names[0]))
+        walls.append(dict(w, species=w["species"] or names[0], span=[w["radius_min"], w["radius_max"] or math.inf]))
     return walls
 
 
@@ -136,6 +183,8 @@ def make_walls(tables, species_index, n_particles):
         spin=np.array([w["angular_velocity"] for w in tables], float),
         species=np.array([species_index[w["species"]] for w in tables], np.int32),
         point_at_build=np.array([w["point"] for w in tables], float).reshape(n, 3),
+        span=np.array([w["span"] for w in tables], float).reshape(n, 2),
+        span_at_build=np.array([w["span"] for w in tables], float).reshape(n, 2),
         near=np.zeros(n_particles, np.int64),
         touch=np.zeros((n_particles, n), np.uint8),
         xi=np.zeros((n_particles, n, 3)),

@@ -8,18 +8,19 @@ static friction.
 """
 import numpy as np
 
+from ..state import NO_IMAGE, inverse_image
 from .atomic import atomic_path
 
 
 def save_state(path, sim):
     """Write the current state of ``sim`` to ``path`` (atomically)."""
     parts = sim.particles
-    pairs, touch, xi, bridge, share = sim.history_pairs()
+    pairs, touch, xi, bridge, share, image = sim.history_pairs(with_images=True)
     arrays = dict(positions=parts.positions, velocities=parts.velocities,
                   angular_velocities=parts.angular_velocities, radii=parts.radii, species=parts.species,
                   species_names=np.array(sim.species_names), time=np.float64(sim.time),
                   pairs=pairs.astype(np.int64), pair_touch=touch, pair_xi=xi, pair_bridge=bridge,
-                  pair_share=share, forces=parts.forces, torques=parts.torques, film_volumes=parts.film_volumes,
+                  pair_share=share, pair_image=image, carrier=parts.carriers, forces=parts.forces, torques=parts.torques, film_volumes=parts.film_volumes,
                   liquid_mode=np.array(sim.scene["liquid"]["mode"]))
     order = np.argsort(sim.P.ids)
     if sim.walls is not None:
@@ -42,14 +43,22 @@ def restore_history(sim, state):
     the first build carries their springs over; restore particle-wall contacts likewise."""
     pairs = np.sort(state["pairs"], axis=1)
     flip = state["pairs"][:, 0] > state["pairs"][:, 1]
-    xi = np.where(flip[:, None], -state["pair_xi"], state["pair_xi"])
     m = len(pairs)
+    image = state.get("pair_image", np.full(m, NO_IMAGE, np.int8)).astype(np.int8)
+    xi = np.array(state["pair_xi"], float)
+    if sim.rot is not None:   # a flipped pair's spring goes into the other particle's frame: −Rᵀ ξ
+        c, s = sim.rot[image, 0], sim.rot[image, 1]
+        turned = np.stack([c * xi[:, 0] + s * xi[:, 1], c * xi[:, 1] - s * xi[:, 0]], axis=1)
+        xi[flip, :2] = turned[flip]
+    xi[flip] *= -1.0
+    image = np.where(flip, inverse_image(image), image).astype(np.int8)
     touch = state.get("pair_touch", np.ones(m, np.uint8))
     bridge = state.get("pair_bridge", np.zeros(m))
     share = state.get("pair_share", np.zeros((m, 2)))
     share = np.where(flip[:, None], share[:, ::-1], share)
     order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    pairs, xi, touch, bridge, share = pairs[order], xi[order], touch[order], bridge[order], share[order]
+    pairs, xi, touch, bridge, share, image = (pairs[order], xi[order], touch[order], bridge[order], share[order],
+                                              image[order])
     n = len(sim.P.radius)
     if len(pairs) > len(sim.NL.j):
         sim._grow(len(pairs))
@@ -57,6 +66,7 @@ def restore_history(sim, state):
     sim.NL.start[0] = 0
     sim.NL.start[1:] = np.cumsum(counts)
     sim.NL.j[:m] = pairs[:, 1]
+    sim.NL.image[:m] = image
     sim.NL.touch[:m] = touch
     if sim.friction:
         sim.NL.xi[:m] = xi
