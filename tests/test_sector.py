@@ -1,0 +1,143 @@
+"""The angular-periodic sector of the split-bottom cell: neighbours across the seams against brute force
+over rotated images, and particles crossing a seam against the same particles in the full cell."""
+import math
+
+import numpy as np
+import pytest
+
+import wetdem
+
+R_I, R_O, R_S = 0.02, 0.08, 0.05
+
+
+def cell(sector_deg, particles, liquid=None, rpm=0.0, walls="smooth", gravity=(0.0, 0.0, -9.81), friction=0.5,
+         height=0.05):
+    scene = {
+        "simulation": {"progress": False, "threads": 1, "gravity": list(gravity), "sort_interval": 3},
+        "material": {"friction": friction},
+        "geometry": {"kind": "split-bottom", "inner_radius": R_I, "outer_radius": R_O, "split_radius": R_S,
+                     "height": height, "sector_deg": sector_deg, "rotation_rpm": rpm, "walls": walls},
+        "particles": particles,
+    }
+    if liquid:
+        scene["liquid"] = liquid
+    return scene
+
+
+def cluster(seed=1, drift=-1.0, n_side=(4, 4), spacing=2.05e-3, spin=20.0):
+    """Two layers of spheres (r = 1 mm, the upper resting in the pockets of the lower) on the still bottom disc around
+    ρ = 35 mm, just on the φ > 0 side of the seam at φ = 0, sliding towards it with a common drift [m/s]
+    and random spins [rad/s], so that they cross the seam while they touch each other and the bottom."""
+    rng = np.random.default_rng(seed)
+    grid = np.stack(np.meshgrid(*[np.arange(k) - (k - 1) / 2 for k in n_side], indexing="ij"), -1).reshape(-1, 2)
+    base = np.column_stack([grid * spacing + np.array([0.035, 0.5e-3 + spacing * n_side[1] / 2]),
+                            np.full(len(grid), 1e-3)])
+    pocket = math.sqrt(4e-6 - (spacing / 2) ** 2) - 1e-6   # height of a sphere resting on two neighbours
+    top = base[grid[:, 1] < grid[:, 1].max()] + np.array([0.0, spacing / 2, pocket])
+    pos = np.concatenate([base, top])
+    vel = np.tile([0.0, drift, 0.0], (len(pos), 1))
+    omega = rng.normal(0.0, spin, pos.shape)
+    return {"positions": pos.tolist(), "radii": [1e-3] * len(pos), "velocities": vel.tolist(),
+            "angular_velocities": omega.tolist()}
+
+
+def turn(v, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.array(v, float)
+    out[..., 0], out[..., 1] = c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]
+    return out
+
+
+def unwrap(sector_pos, reference_pos, alpha):
+    """Rotation k α (k = −1, 0, 1) of each sector particle that brings it closest to the reference one."""
+    best = np.zeros(len(sector_pos), int)
+    dist = np.full(len(sector_pos), np.inf)
+    for k in (-1, 0, 1):
+        d = np.linalg.norm(turn(sector_pos, k * alpha) - reference_pos, axis=1)
+        better = d < dist
+        best[better], dist[better] = k, d[better]
+    return best
+
+
+def brute_force_pairs(pos, radii, reach, alpha):
+    """Every pair (i < j) closer than r_i + r_j + reach directly or through j's image turned by ±α."""
+    found = set()
+    n = len(pos)
+    for k in (-1, 0, 1):
+        img = turn(pos, k * alpha)
+        d = np.linalg.norm(pos[:, None, :] - img[None, :, :], axis=2)
+        cut = radii[:, None] + radii[None, :] + reach
+        i, j = np.nonzero((d < cut) & (np.arange(n)[:, None] < np.arange(n)[None, :]))
+        found |= set(zip(i.tolist(), j.tolist()))
+    return found
+
+
+@pytest.mark.parametrize("sector_deg", [90.0, 30.0])
+def test_neighbours_across_the_seam_match_brute_force(sector_deg):
+    n = int(2000 * sector_deg / 90.0)
+    parts = {"count": n, "radius_min": 0.8e-3, "radius_max": 1.2e-3}
+    sim = wetdem.Simulation(cell(sector_deg, parts, gravity=(0.0, 0.0, -9.81), height=0.008))
+    alpha = math.radians(sector_deg)
+    sim.particles.velocities = np.random.default_rng(2).normal(0.0, 0.3, (n, 3))
+    for _ in range(3):
+        sim.advance(400)
+        listed = {tuple(sorted(p)) for p in sim.neighbor_pairs().tolist()}
+        # the list holds exactly the pairs within reach at its last build (positions then, wrapped)
+        pos_build = sim.P.pos_at_build[np.argsort(sim.P.ids)]
+        assert brute_force_pairs(pos_build, sim.particles.radii, sim.params[5], alpha) == listed
+        assert any(sim.NL.image[:sim.NL.start[-1]] != 13), "no pair across the seam was tested"
+        # and every pair touching now is among them
+        assert brute_force_pairs(sim.particles.positions, sim.particles.radii, 0.0, alpha) <= listed
+
+
+def seam_pairs(sim, values):
+    n_pairs = sim.NL.start[-1]
+    return values[:n_pairs][sim.NL.image[:n_pairs] != 13]
+
+
+def same_contacts(full, sector, alpha):
+    """The touching pairs of both runs agree, with their springs seen from the same particle (turned by
+    the sector particle's wrap); returns how many touching pairs cross the seam."""
+    k = unwrap(sector.particles.positions, full.particles.positions, alpha)
+    full_pairs, full_xi = full.contact_pairs()
+    sec_pairs, sec_xi = sector.contact_pairs()
+    assert {tuple(sorted(p)) for p in full_pairs.tolist()} == {tuple(sorted(p)) for p in sec_pairs.tolist()}
+    spring = {}
+    for (a, b), x in zip(full_pairs.tolist(), full_xi):
+        spring[(a, b)] = x
+        spring[(b, a)] = -x
+    for (a, b), x in zip(sec_pairs.tolist(), sec_xi):
+        np.testing.assert_allclose(turn(x, k[a] * alpha), spring[(a, b)], atol=1e-12)
+    return int(seam_pairs(sector, sector.NL.touch).sum())
+
+
+@pytest.mark.parametrize("liquid", [None, {"mode": "migration", "film_volume": 2e-12, "max_bridge_volume": 4e-12}])
+def test_cluster_crossing_the_seam_moves_as_in_the_full_cell(liquid):
+    """The same cluster in the full cell and in a 90° sector whose seam it crosses: positions, velocities
+    and spins agree after turning back by the particle's wraps; so do the contacts and their springs, the
+    bridges and the films, and the liquid is conserved."""
+    full = wetdem.Simulation(cell(360.0, cluster(), liquid))
+    sector = wetdem.Simulation(cell(90.0, cluster(), liquid))
+    alpha = math.radians(90.0)
+    across_contacts = across_bridges = 0
+    for _ in range(60):
+        full.advance(10)
+        sector.advance(10)
+        across_contacts += same_contacts(full, sector, alpha)
+        if liquid:
+            across_bridges += int(np.count_nonzero(seam_pairs(sector, sector.NL.bridge) > 0.0))
+            np.testing.assert_allclose(sector.particles.film_volumes, full.particles.film_volumes, rtol=1e-12,
+                                       atol=1e-24)
+            start_total = len(cluster()["radii"]) * 2e-12
+            assert abs(sector.liquid_balance()["total"] - start_total) <= 1e-12 * start_total
+    assert across_contacts > 0, "no contact crossed the seam"
+    assert not liquid or across_bridges > 0, "no bridge crossed the seam"
+    ref = full.particles.positions
+    k = unwrap(sector.particles.positions, ref, alpha)
+    assert set(k.tolist()) == {-1, 0}, "the cluster should straddle the seam at the end"
+    back = np.stack([turn(sector.particles.positions[i], k[i] * alpha) for i in range(len(k))])
+    assert np.max(np.abs(back - ref)) < 1e-9
+    v_back = np.stack([turn(sector.particles.velocities[i], k[i] * alpha) for i in range(len(k))])
+    w_back = np.stack([turn(sector.particles.angular_velocities[i], k[i] * alpha) for i in range(len(k))])
+    assert np.max(np.abs(v_back - full.particles.velocities)) < 1e-7
+    assert np.max(np.abs(w_back - full.particles.angular_velocities)) < 1e-4
