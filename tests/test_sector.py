@@ -141,3 +141,68 @@ def test_cluster_crossing_the_seam_moves_as_in_the_full_cell(liquid):
     w_back = np.stack([turn(sector.particles.angular_velocities[i], k[i] * alpha) for i in range(len(k))])
     assert np.max(np.abs(v_back - full.particles.velocities)) < 1e-7
     assert np.max(np.abs(w_back - full.particles.angular_velocities)) < 1e-4
+
+
+def test_rotating_ring_drags_a_resting_particle_and_the_disc_does_not():
+    """Smooth walls: a sphere resting on the ring (r > R_s) feels friction along the ring's surface
+    velocity Ω ẑ × r at its contact point and picks up speed in that direction; one resting on the
+    still disc (r < R_s) stays at rest."""
+    rpm = 60.0
+    on_ring = [0.065, 0.0, 1e-3 - 1e-6]
+    on_disc = [0.035, 0.0, 1e-3 - 1e-6]
+    sim = wetdem.Simulation(cell(360.0, {"positions": [on_ring, on_disc], "radii": [1e-3, 1e-3]}, rpm=rpm))
+    sim.advance(200)
+    v = sim.particles.velocities
+    omega = 2 * math.pi * rpm / 60.0
+    assert v[0, 1] > 0.0 and abs(v[0, 1]) > 100 * abs(v[0, 0]), "the ring should drag along +φ (here +y)"
+    assert v[0, 1] < omega * 0.065
+    np.testing.assert_allclose(v[1, :2], 0.0, atol=1e-12)
+    # the Coulomb-limited drag starts with the sliding acceleration μ g (sphere: the rolling part
+    # takes over as it spins up, Δv = (2/7) v_wall at the end of sliding)
+    assert 0.0 < v[0, 1] <= 0.5 * 9.81 * sim.time * 1.05
+
+
+def test_rough_ring_carries_particles_and_the_rough_disc_holds_them():
+    """Rough walls: particles settled on the rough bottom co-rotate with the ring (ω/Ω → 1 for
+    r > R_s + a few d) and stay at rest on the still disc (ω/Ω → 0 for r < R_s − a few d)."""
+    parts = {"count": 150, "radius_min": 0.9e-3, "radius_max": 1.1e-3}
+    scene = cell(90.0, parts, rpm=30.0, walls="rough", height=0.006)
+    sim = wetdem.Simulation(scene)
+    carriers = sim.particles.carriers
+    assert set(np.unique(carriers).tolist()) == {-1, 0, 1, 2, 3}
+    assert np.all(sim.P.inv_mass[sim.P.carrier >= 0] == 0.0)
+    sim.run(0.6)
+    free = carriers < 0
+    pos, vel = sim.particles.positions[free], sim.particles.velocities[free]
+    rho = np.hypot(pos[:, 0], pos[:, 1])
+    omega_particle = (pos[:, 0] * vel[:, 1] - pos[:, 1] * vel[:, 0]) / rho ** 2
+    ratio = omega_particle / (2 * math.pi * 30.0 / 60.0)
+    low = pos[:, 2] < 3e-3
+    outer = low & (rho > R_S + 4e-3) & (rho < R_O - 4e-3)
+    inner = low & (rho < R_S - 4e-3) & (rho > R_I + 4e-3)
+    assert outer.sum() >= 5 and inner.sum() >= 5
+    assert np.median(ratio[outer]) > 0.9
+    assert np.median(np.abs(ratio[inner])) < 0.1
+
+
+def test_restart_in_a_sector_continues_the_same_trajectory(tmp_path):
+    """A state saved while contacts and bridges straddle the seam restarts with its springs in the right
+    frames (flipped pairs turned into the other particle's frame): the continued run follows the
+    uninterrupted one, and the liquid comes back whole."""
+    from wetdem.io.state_file import save_state
+    liquid = {"mode": "migration", "film_volume": 2e-12, "max_bridge_volume": 4e-12}
+    straight = wetdem.Simulation(cell(90.0, cluster(), liquid))
+    straight.advance(420)
+    first = wetdem.Simulation(cell(90.0, cluster(), liquid))
+    first.advance(200)
+    assert seam_pairs(first, first.NL.touch).sum() > 0, "no contact across the seam at the save"
+    path = tmp_path / "state.npz"
+    save_state(str(path), first)
+    resumed_scene = cell(90.0, {"start": str(path)}, liquid)
+    resumed = wetdem.Simulation(resumed_scene)
+    assert resumed.liquid_balance()["total"] == pytest.approx(first.liquid_balance()["total"], rel=1e-15)
+    resumed.advance(220)
+    k = unwrap(resumed.particles.positions, straight.particles.positions, math.radians(90.0))
+    assert np.all(k == 0)
+    np.testing.assert_allclose(resumed.particles.positions, straight.particles.positions, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(resumed.particles.film_volumes, straight.particles.film_volumes, rtol=1e-9, atol=1e-22)
