@@ -209,7 +209,7 @@ SCHEMA = Table({
         "y_range": Key("floats", "m", "[y_min, y_max]; default: the box (else the particles' extent)"),
         "z_range": Key("floats", "m", "[z_min, z_max]; default: the box, 0 to height in the cell (else the "
                        "particles' extent)"),
-        "interval": Key("float", "s", "time between accumulated snapshots; auto = the contact time t_c (at most "
+        "interval": Key("float", "s", "time between accumulated snapshots; auto = 2 contact times t_c (at most "
                         "simulation.output_interval)", "auto", positive=True, auto=True),
         "start": Key("float", "s", "start of the averaging window, from the start of the run; auto = half the "
                      "run's duration", "auto", low=0.0, auto=True),
@@ -353,7 +353,11 @@ def _apply_override(data, dotted, value):
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
             raise SceneError(path, "must be a table", node)
-    node[parts[-1]] = parse_override_value(value)
+    value = parse_override_value(value)
+    spec = table.keys.get(parts[-1])
+    if isinstance(spec, Key) and spec.kind == "path" and isinstance(value, str):
+        value = os.path.abspath(value)   # a path given on the command line is relative to where it is typed
+    node[parts[-1]] = value
 
 
 @dataclass

@@ -431,15 +431,16 @@ class Simulation:
     def _settle(self):
         parts = self.scene["particles"]
         threshold = parts["settle_kinetic_energy"]
+        moving = self.P.inv_mass > 0.0
         if threshold == "auto":
             g = np.linalg.norm(self.scene["simulation"]["gravity"]) or 9.81
-            m = np.mean(1.0 / self.P.inv_mass)
-            threshold = 1e-6 * m * g * 2.0 * np.mean(self.P.radius)
+            m = np.mean(1.0 / self.P.inv_mass[moving])
+            threshold = 1e-6 * m * g * 2.0 * np.mean(self.P.radius[moving])
         t_end = self.time + parts["settle_max_time"]
         check = max(1, int(round(1e-3 / self.dt)))
         while self.time < t_end:
             self.advance(check)
-            if self.kinetic_energy() / len(self.particles) < threshold and self.time > 20 * self.contact_time:
+            if self.kinetic_energy() / max(1, moving.sum()) < threshold and self.time > 20 * self.contact_time:
                 break
         self.settled_kinetic_energy = self.kinetic_energy()
         self.step_count_settled = self.step_count
