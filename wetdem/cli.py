@@ -43,17 +43,33 @@ def cmd_run(args):
     if scene["particles"]["settle"]:
         save_state(os.path.join(args.out, "settled.npz"), sim)
     series = SeriesRecorder()
-    sim.run(args.duration, observers=[series], progress=False if args.quiet else None)
+    duration = scene["simulation"]["duration"] if args.duration is None else args.duration
+    observers = [series]
+    fields = None
+    if scene["output"]["fields"]:
+        from .fields import FieldRecorder
+        fields = FieldRecorder(sim, duration)
+        observers.append(fields)
+    if scene["output"]["vtk_interval"] > 0:
+        from .io.vtk import VtkWriter
+        observers.append(VtkWriter(os.path.join(args.out, "vtk"),
+                                   round(scene["output"]["vtk_interval"] / sim.dt)))
+    sim.run(duration, observers=observers, progress=False if args.quiet else None)
     toml = scene.to_toml()
     with open(os.path.join(args.out, "scene.toml"), "w") as fh:
         fh.write(toml)
     series.write(os.path.join(args.out, "series.nc"), toml)
+    if fields is not None:
+        fields.finish(sim)
+        fields.write(os.path.join(args.out, "fields.nc"))
     if scene["output"]["checkpoint"]:
         save_state(os.path.join(args.out, "checkpoint.npz"), sim)
+    written = ["series.nc", "scene.toml"] + (["fields.nc"] if fields is not None else []) \
+        + (["settled.npz"] if scene["particles"]["settle"] else []) \
+        + (["checkpoint.npz"] if scene["output"]["checkpoint"] else []) \
+        + (["vtk/"] if scene["output"]["vtk_interval"] > 0 else [])
     print(f"wetdem: {len(sim.particles)} particles, t = {sim.time:.4g} s, {sim.step_count} steps "
-          f"(dt = {sim.dt:.3g} s); outputs in {args.out}/ (series.nc, scene.toml"
-          f"{', settled.npz' if scene['particles']['settle'] else ''}"
-          f"{', checkpoint.npz' if scene['output']['checkpoint'] else ''})")
+          f"(dt = {sim.dt:.3g} s); outputs in {args.out}/ ({', '.join(written)})")
     return 0
 
 
@@ -73,7 +89,7 @@ def cmd_bench(args):
 def build_parser():
     parser = argparse.ArgumentParser(prog="wetdem", description="DEM for weakly wetted granular materials")
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scene and write series.nc, scene.toml and a checkpoint")
+    run = sub.add_parser("run", help="run a scene and write fields.nc, series.nc, scene.toml and a checkpoint")
     run.add_argument("scene", help="scene file (TOML)")
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
