@@ -481,7 +481,8 @@ def _axis_count(low, high, size):
 
 def grid_for(sim):
     """The FieldGrid of a simulation's scene: [fields] keys, with "auto" resolved from the geometry
-    (about one mean particle diameter per bin, over the cell's R_i..R_o × 0..height or the box)."""
+    (about one mean particle diameter per bin, over the cell's R_i..R_o × from the bottom to one bin above
+    the highest free particle, or the box)."""
     scene = sim.scene
     table, geo = scene["fields"], scene["geometry"]
     moving = sim.P.inv_mass > 0
@@ -509,7 +510,7 @@ def grid_for(sim):
     if coords == "rz":
         if geo["kind"] == "split-bottom":
             r_lo, r_hi = geo["inner_radius"], geo["outer_radius"]
-            z_lo, z_hi = 0.0, geo["height"]
+            z_lo, z_hi = 0.0, min(geo["height"], float(high[2]) + size)   # up to just above the packing
             walls = {(0, 0): r_lo, (0, 1): r_hi, (2, 0): 0.0}
             sector = math.radians(geo["sector_deg"])
         else:
@@ -527,7 +528,7 @@ def grid_for(sim):
         if geo["kind"] == "split-bottom":
             r_o = geo["outer_radius"]
             low[:2], high[:2] = -r_o, r_o
-            low[2], high[2] = 0.0, geo["height"]
+            low[2], high[2] = 0.0, min(geo["height"], float(high[2]) + size)
             walls = {(2, 0): 0.0}
         ranges = [list(table["x_range"] or (low[0], high[0])), list(table["y_range"] or (low[1], high[1])),
                   list(table["z_range"] or (low[2], high[2]))]

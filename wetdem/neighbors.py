@@ -120,12 +120,33 @@ def bin_particles(pos, grid, n_cells):
     start[0] = 0
 
 
+@njit(cache=True, inline="always")
+def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, pos, grid, partner, image, count):
+    """Append the pairs of i with the particles j > i of one cell that lie within r_i + r_j + reach of
+    the point d (i's centre, or its image); pairs of two fixed particles are skipped. Returns the count
+    (beyond the capacity only counted)."""
+    cap = partner.shape[0]
+    for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
+        j = grid.items[k]
+        if j <= i or (fixed and inv_mass[j] == 0.0):
+            continue
+        e0 = d0 - pos[j, 0]
+        e1 = d1 - pos[j, 1]
+        e2 = d2 - pos[j, 2]
+        cut = ri + radius[j] + reach
+        if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
+            if count < cap:
+                partner[count] = j
+                image[count] = code
+            count += 1
+    return count
+
+
 @njit(cache=True)
 def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner, image, count):
     """Pairs of i with the particles j > i near the point q (i's centre turned across a seam): their
     distance |q − x_j| is the distance from i to j's image of code ``code``. Returns the new count."""
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
-    cap = partner.shape[0]
     cx = _cell_coord(q0, grid.origin[0], grid.size[0], nx)
     cy = _cell_coord(q1, grid.origin[1], grid.size[1], ny)
     cz = _cell_coord(q2, grid.origin[2], grid.size[2], nz)
@@ -134,20 +155,8 @@ def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner,
     for z in range(max(cz - 1, 0), min(cz + 2, nz)):
         for y in range(max(cy - 1, 0), min(cy + 2, ny)):
             for x in range(max(cx - 1, 0), min(cx + 2, nx)):
-                cell = (z * ny + y) * nx + x
-                for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
-                    j = grid.items[k]
-                    if j <= i or (fixed and inv_mass[j] == 0.0):
-                        continue
-                    e0 = q0 - pos[j, 0]
-                    e1 = q1 - pos[j, 1]
-                    e2 = q2 - pos[j, 2]
-                    cut = ri + radius[j] + reach
-                    if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
-                        if count < cap:
-                            partner[count] = j
-                            image[count] = code
-                        count += 1
+                count = _scan_cell((z * ny + y) * nx + x, i, q0, q1, q2, code, fixed, ri, radius, inv_mass, reach,
+                                   pos, grid, partner, image, count)
     return count
 
 
@@ -219,20 +228,8 @@ def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, im
                             d0 -= periodic.shift[code, 0]
                             d1 -= periodic.shift[code, 1]
                             d2 -= periodic.shift[code, 2]
-                    cell = (z * ny + y) * nx + x
-                    for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
-                        j = grid.items[k]
-                        if j <= i or (fixed and inv_mass[j] == 0.0):
-                            continue
-                        e0 = d0 - pos[j, 0]
-                        e1 = d1 - pos[j, 1]
-                        e2 = d2 - pos[j, 2]
-                        cut = ri + radius[j] + reach
-                        if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
-                            if count < cap:
-                                partner[count] = j
-                                image[count] = code
-                            count += 1
+                    count = _scan_cell((z * ny + y) * nx + x, i, d0, d1, d2, code, fixed, ri, radius, inv_mass,
+                                       reach, pos, grid, partner, image, count)
         if sector > 0.0:
             # i near the seam φ = 0 meets j near φ = α through j's image turned by −α, and i near the
             # seam φ = α meets j near φ = 0 through j's image turned by +α
