@@ -6,7 +6,7 @@ R_c(z) and W(z). The surface values are compared with Fenistein & van Hecke, Nat
 (R_s − R_c)/R_s = (H/R_s)^(5/2), and W growing with height. Writes out/height-scan.json and, with
 matplotlib, out/height-scan.png.
 
-    python studies/split-bottom/height_scan.py [--counts 1500,2300,3100] [--shear 3.0]
+    python studies/split-bottom/height_scan.py [--counts 1500,2300,3100] [--shear 3.0] [--append]
 """
 import argparse
 import json
@@ -32,7 +32,10 @@ def filling_height(sim):
 
 def one_height(count, shear, liquid_mode):
     t0 = time.perf_counter()
-    scene = wetdem.load_scene(MINI, {"particles.count": count, "liquid.mode": liquid_mode,
+    base = wetdem.load_scene(MINI)
+    # pour from high enough: random insertion fills about a third of the volume below geometry.height
+    wall = max(base["geometry"]["height"], base["geometry"]["height"] * count / 2300 * 1.2)
+    scene = wetdem.load_scene(MINI, {"particles.count": count, "liquid.mode": liquid_mode, "geometry.height": wall,
                                      "simulation.progress": False, "simulation.duration": shear})
     sim = wetdem.Simulation(scene)
     settled = time.perf_counter() - t0
@@ -67,21 +70,27 @@ def main():
     ap.add_argument("--counts", default="1500,2300,3100")
     ap.add_argument("--shear", type=float, default=3.0, help="seconds of shear after settling")
     ap.add_argument("--liquid", default="none", choices=("none", "fixed", "migration"))
+    ap.add_argument("--append", action="store_true", help="add to the rows of an earlier scan")
     args = ap.parse_args()
     out = os.path.join(HERE, "out")
     os.makedirs(out, exist_ok=True)
     split = wetdem.load_scene(MINI)["geometry"]["split_radius"]
+    path = os.path.join(out, "height-scan.json")
     rows = []
+    if args.append and os.path.exists(path):
+        with open(path) as fh:
+            rows = json.load(fh)["rows"]
     for count in [int(c) for c in args.counts.split(",")]:
         row = one_height(count, args.shear, args.liquid)
         row["fenistein_centre"] = fenistein_centre(row["filling_height"], split)
-        rows.append(row)
         print(f"N = {count}: H = {row['filling_height'] * 1e3:.1f} mm, surface R_c = "
               f"{(row['surface_centre'] or float('nan')) * 1e3:.1f} mm (Fenistein–van Hecke "
               f"{row['fenistein_centre'] * 1e3:.1f} mm), W = {(row['surface_width'] or float('nan')) * 1e3:.1f} mm; "
               f"settle {row['wall_settle_s']:.0f} s, shear {row['wall_shear_s']:.0f} s wall", flush=True)
-    with open(os.path.join(out, "height-scan.json"), "w") as fh:
-        json.dump(dict(split_radius=split, liquid=args.liquid, rows=rows), fh, indent=1)
+        rows = sorted([r for r in rows if r["count"] != count] + [row], key=lambda r: r["count"])
+        with open(path, "w") as fh:       # after every height, so that an interrupted scan keeps its rows
+            json.dump(dict(split_radius=split, liquid=args.liquid, rows=rows), fh, indent=1)
+
     try:
         import matplotlib
         matplotlib.use("Agg")
