@@ -84,3 +84,24 @@ def test_mini_cell_develops_a_surface_shear_band():
     assert abs(np.nanmean(ratio[r > centre + 2 * width]) - 1.0) < 0.1
     assert sim.liquid_balance()["total"] == pytest.approx(sim.scene["liquid"]["water_content"]
                                                          * np.sum(4 / 3 * np.pi * sim.particles.radii ** 3), rel=1e-12)
+
+
+def test_settled_cell_restarts_at_another_liquid_setting(tmp_path):
+    """Fill and settle a small dry cell, save it, and start a fixed-volume run from it: every existing
+    contact gets its bridge, the rough walls stay rough, and the liquid is what the bridges hold."""
+    from wetdem.io.state_file import save_state
+    dry = wetdem.Simulation(wetdem.load_scene(MINI, {"particles.count": 400, "liquid.mode": "none",
+                                                     "particles.settle_max_time": 0.15,
+                                                     "simulation.progress": False}))
+    path = tmp_path / "settled.npz"
+    save_state(str(path), dry)
+    wet = wetdem.Simulation(wetdem.load_scene(MINI, {"particles.start": str(path), "particles.settle": False,
+                                                     "liquid.mode": "fixed", "liquid.bridge_volume": 2e-11,
+                                                     "simulation.progress": False}))
+    assert np.array_equal(wet.particles.carriers, dry.particles.carriers)
+    assert np.array_equal(wet.particles.positions, dry.particles.positions)
+    assert wet.n_contacts() == dry.n_contacts() > 0
+    assert wet.n_bridges() == wet.n_contacts()
+    assert wet.liquid_balance()["total"] == pytest.approx(2e-11 * wet.n_bridges(), rel=1e-12)
+    wet.run(0.02)
+    assert np.all(wet.particles.velocities[wet.particles.carriers == 0] == 0.0)
