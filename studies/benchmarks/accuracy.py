@@ -111,9 +111,11 @@ def shear_vs_dt(start, duration, per_contacts=(100, 20, 50)):
                     if fitted.any() else None))
 
 
-def skin_vs_cost(start, duration):
-    """Run time, neighbour builds and list size of the mini cell per Verlet skin (in mean diameters)."""
-    for skin_d in (0.05, 0.1, 0.2, 0.4):
+def skin_vs_cost(start, duration, skins=(0.05, 0.1, 0.2, 0.25)):
+    """Run time, neighbour builds and list size of the mini cell per Verlet skin (in mean diameters; the
+    45° sector of the wet mini cell allows up to about 0.27 d before a centre comes closer than two
+    neighbour cells to its image)."""
+    for skin_d in skins:
         sim = mini_from(start, {"simulation.skin": skin_d * 2.2e-3})
         builds0 = int(sim.counters[1])
         t0 = time.perf_counter()
@@ -182,6 +184,7 @@ def main():
     ap.add_argument("what", choices=("restitution", "shear", "skin", "stability", "pareto"))
     ap.add_argument("--start", help="settled state of the mini cell")
     ap.add_argument("--duration", type=float, default=2.0)
+    ap.add_argument("--skins", default="0.05,0.1,0.2,0.25", help="skin: Verlet skins in mean diameters")
     args = ap.parse_args()
     if args.what in ("shear", "skin") and not args.start:
         sys.exit("--start is required")
@@ -189,7 +192,7 @@ def main():
     if args.what == "shear":
         shear_vs_dt(args.start, args.duration)
     if args.what == "skin":
-        skin_vs_cost(args.start, args.duration)
+        skin_vs_cost(args.start, args.duration, [float(v) for v in args.skins.split(",")])
 
 
 if __name__ == "__main__":

@@ -59,18 +59,19 @@ def check_geometry(geometry):
                          "[1/min]", given or None)
 
 
-def check_sector_width(geometry, cell):
-    """The seams must be far enough apart that no pair meets through two images: the chord between the
-    seams at the inner cylinder, 2 R_i sin(α/2), must be at least two neighbour cells."""
+def check_sector_width(geometry, cell, smallest_radius):
+    """No pair may meet both directly and through an image: for that, every particle must lie farther
+    than two neighbour cells from its own image, |x − R(α) x| = 2 ρ sin(α/2) ≥ 2 cell, and the centres
+    nearest the axis sit at ρ ≈ R_i + r_min (checked with 0.9 r_min, for the overlap with the wall)."""
     from ..errors import SceneError
     alpha = sector_angle(geometry)
     if alpha is None:
         return
-    chord = 2.0 * geometry["inner_radius"] * math.sin(min(alpha, math.pi) / 2.0)
+    chord = 2.0 * (geometry["inner_radius"] + 0.9 * smallest_radius) * math.sin(min(alpha, math.pi) / 2.0)
     if chord < 2.0 * cell:
-        raise SceneError("geometry.sector_deg", f"the sector is too narrow at the inner cylinder (chord "
-                         f"{chord:.3g} m < two neighbour cells, {2 * cell:.3g} m); widen it or enlarge inner_radius",
-                         geometry["sector_deg"])
+        raise SceneError("geometry.sector_deg", f"the sector is too narrow at the inner cylinder (a centre there "
+                         f"lies {chord:.3g} m from its image, less than two neighbour cells, {2 * cell:.3g} m); "
+                         "widen it or enlarge inner_radius", geometry["sector_deg"])
 
 
 def fill(particles, geometry, seed):
