@@ -488,7 +488,7 @@ def test_wetdem_run_writes_fields_and_inspect_summarises_them(tmp_path):
 
 
 def test_default_grid_of_the_split_bottom_cell():
-    """Without running the cell: rz bins over R_i..R_o × 0..height, the sector's angle, about one mean
+    """Without running the cell: rz bins over R_i..R_o × 0..(one bin above the packing), the sector's angle, about one mean
     diameter per bin, mirror edges at the cylinders and the bottom, an open top; fixed particles ignored."""
     from types import SimpleNamespace
 
@@ -504,8 +504,9 @@ def test_default_grid_of_the_split_bottom_cell():
                                                           inv_mass=np.array([1.0, 1.0, 0.0])))
     grid = grid_for(fake)
     assert grid.coordinates == "rz" and grid.method == "gaussian"
-    np.testing.assert_allclose(grid.ranges, [[0.0147, 0.11], [0.0, math.radians(30.0)], [0.0, 0.04]])
-    np.testing.assert_array_equal(grid.bins, [round((0.11 - 0.0147) / 2.2e-3), 1, round(0.04 / 2.2e-3)])
+    top = 0.02 + 1.2e-3 + 2.2e-3          # one bin above the highest free particle (below the wall height)
+    np.testing.assert_allclose(grid.ranges, [[0.0147, 0.11], [0.0, math.radians(30.0)], [0.0, top]])
+    np.testing.assert_array_equal(grid.bins, [round((0.11 - 0.0147) / 2.2e-3), 1, round(top / 2.2e-3)])
     assert grid.width == pytest.approx(1.1e-3)                   # the mean radius of the moving particles
     assert grid.bounds[0].tolist() == [MIRROR, MIRROR] and grid.bounds[2].tolist() == [MIRROR, OPEN]
-    assert float(grid.bin_volume().sum()) == pytest.approx(math.radians(30.0) / 2 * (0.11 ** 2 - 0.0147 ** 2) * 0.04)
+    assert float(grid.bin_volume().sum()) == pytest.approx(math.radians(30.0) / 2 * (0.11 ** 2 - 0.0147 ** 2) * top)
