@@ -21,56 +21,25 @@ def _parse_sets(items):
 
 def _prepare_out(folder):
     """Create the output folder and prove it is writable before any work is spent."""
-    try:
-        os.makedirs(folder, exist_ok=True)
-        probe = os.path.join(folder, ".wetdem-write-test")
-        with open(probe, "w") as fh:
-            fh.write("ok")
-        os.remove(probe)
-    except OSError as exc:
-        raise SceneError("--out", f"cannot write there: {exc.strerror}", folder) from None
+    from .runner import prepare_out
+    prepare_out(folder)
 
 
 def cmd_run(args):
-    from .io.series import SeriesRecorder
-    from .io.state_file import save_state
-    from .scene import load_scene
-    from .simulation import Simulation
-
-    scene = load_scene(args.scene, _parse_sets(args.set))
-    _prepare_out(args.out)
-    sim = Simulation(scene, threads=args.threads)
-    if scene["particles"]["settle"]:
-        save_state(os.path.join(args.out, "settled.npz"), sim)
-    series = SeriesRecorder()
-    duration = scene["simulation"]["duration"] if args.duration is None else args.duration
-    observers = [series]
-    fields = None
-    if scene["output"]["fields"]:
-        from .fields import FieldRecorder
-        fields = FieldRecorder(sim, duration)
-        observers.append(fields)
-    if scene["output"]["vtk_interval"] > 0:
-        from .io.vtk import VtkWriter
-        observers.append(VtkWriter(os.path.join(args.out, "vtk"),
-                                   round(scene["output"]["vtk_interval"] / sim.dt)))
-    sim.run(duration, observers=observers, progress=False if args.quiet else None)
-    toml = scene.to_toml()
-    with open(os.path.join(args.out, "scene.toml"), "w") as fh:
-        fh.write(toml)
-    series.write(os.path.join(args.out, "series.nc"), toml)
-    if fields is not None:
-        fields.finish(sim)
-        fields.write(os.path.join(args.out, "fields.nc"))
-    if scene["output"]["checkpoint"]:
-        save_state(os.path.join(args.out, "checkpoint.npz"), sim)
-    written = ["series.nc", "scene.toml"] + (["fields.nc"] if fields is not None else []) \
-        + (["settled.npz"] if scene["particles"]["settle"] else []) \
-        + (["checkpoint.npz"] if scene["output"]["checkpoint"] else []) \
-        + (["vtk/"] if scene["output"]["vtk_interval"] > 0 else [])
-    print(f"wetdem: {len(sim.particles)} particles, t = {sim.time:.4g} s, {sim.step_count} steps "
-          f"(dt = {sim.dt:.3g} s); outputs in {args.out}/ ({', '.join(written)})")
-    return 0
+    from .runner import resume, run_scene
+    if args.resume is not None:
+        given = [name for name, v in (("SCENE", args.scene), ("--out", args.out), ("--set", args.set),
+                                      ("--duration", args.duration)) if v]
+        if given:
+            raise SceneError(given[0], "does not go with --resume DIR (the scene, its overrides and the duration "
+                             "come from the run's checkpoint)")
+        return resume(args.resume, threads=args.threads, quiet=args.quiet)
+    if args.scene is None:
+        raise SceneError("SCENE", "wetdem run needs a scene file (or --resume DIR)")
+    if args.out is None:
+        raise SceneError("--out", "wetdem run needs an output folder: --out DIR")
+    return run_scene(args.scene, args.out, _parse_sets(args.set), duration=args.duration, threads=args.threads,
+                     quiet=args.quiet)
 
 
 def cmd_inspect(args):
@@ -86,12 +55,19 @@ def cmd_bench(args):
     return bench_main(args)
 
 
+def cmd_study(args):
+    from .study import main as study_main
+    return study_main(args)
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="wetdem", description="DEM for weakly wetted granular materials")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene and write fields.nc, series.nc, scene.toml and a checkpoint")
-    run.add_argument("scene", help="scene file (TOML)")
-    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("scene", nargs="?", default=None, help="scene file (TOML)")
+    run.add_argument("--out", default=None, help="output folder (required with SCENE)")
+    run.add_argument("--resume", default=None, metavar="DIR",
+                     help="continue the interrupted run in DIR from its last checkpoint (docs/reliability.md)")
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
     run.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scene's)")
     run.add_argument("--threads", type=int, default=None, help="numba threads (default: the scene's)")
@@ -112,7 +88,26 @@ def build_parser():
     bench.add_argument("--compile", action="store_true", help="also measure cold and cached compile time")
     bench.add_argument("--markdown", default="", help="write the table to this markdown file")
     bench.set_defaults(func=cmd_bench)
+    study = sub.add_parser("study", help="a sweep over bridge volume and dialect on dask.distributed (docs/studies.md)")
+    study.add_argument("study", help="study file (TOML)")
+    study.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="an existing dask scheduler (default: a LocalCluster on this machine)")
+    study.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the study's, "
+                       "else one per core)")
+    study.add_argument("--out", default=None, help="output folder (default: the study's study.out)")
+    study.add_argument("--only", default="", help="run only these runs (comma separated names, see --list)")
+    study.add_argument("--list", action="store_true", help="print the runs of the study and exit")
+    study.add_argument("--quiet", action="store_true", help="no progress line")
+    study.set_defaults(func=cmd_study)
     return parser
+
+
+def _report(args, message):
+    """The one-line message on stderr, and (wetdem run) in DIR/error.txt."""
+    print(message, file=sys.stderr)
+    if getattr(args, "func", None) is cmd_run:
+        from .runner import write_error_report
+        write_error_report(args.resume or args.out, message)
 
 
 def main(argv=None):
@@ -121,14 +116,25 @@ def main(argv=None):
     try:
         return args.func(args)
     except SceneError as exc:
-        print(f"wetdem: error: {exc}", file=sys.stderr)
+        _report(args, f"wetdem: error: {exc}")
         return 2
     except SimulationError as exc:
-        print(f"wetdem: run stopped: {exc}", file=sys.stderr)
+        _report(args, f"wetdem: run stopped: {exc} (the last checkpoint is kept; fix the scene and start again)")
         return 3
+    except OSError as exc:
+        where = f" {exc.filename}" if exc.filename else ""
+        _report(args, f"wetdem: error: cannot write{where}: {exc.strerror or exc} (earlier complete files are "
+                "kept; wetdem run --resume DIR continues from the last checkpoint)")
+        return 4
     except KeyboardInterrupt:
-        print("wetdem: interrupted", file=sys.stderr)
+        _report(args, "wetdem: interrupted (wetdem run --resume DIR continues from the last checkpoint)")
         return 130
+    except Exception as exc:      # a bug, not bad input: one line, the traceback with WETDEM_TRACEBACK=1
+        if os.environ.get("WETDEM_TRACEBACK"):
+            raise
+        _report(args, f"wetdem: internal error: {type(exc).__name__}: {exc} (set WETDEM_TRACEBACK=1 for the "
+                "traceback; please report it)")
+        return 70
 
 
 if __name__ == "__main__":

@@ -100,6 +100,9 @@ SCHEMA = Table({
         "skin": Key("float", "m", "Verlet skin; auto = 0.1 mean diameter", "auto", positive=True, auto=True),
         "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0),
         "progress": Key("bool", doc="show a progress bar on stderr", default=True),
+        "max_overlap": Key("float", "1", "wetdem run stops (keeping the last checkpoint) when a touching pair "
+                           "overlaps by more than this fraction of the smaller radius; 0 = no check", 0.5,
+                           low=0.0),
     }),
     "contact": Table({
         "normal": Key("choice", doc="normal contact law", default="linear", choices=("linear", "none")),
@@ -187,6 +190,10 @@ SCHEMA = Table({
     "walls": TableList(WALL, "extra analytic walls"),
     "output": Table({
         "checkpoint": Key("bool", doc="write checkpoint.npz at the end of wetdem run", default=True),
+        "checkpoint_interval": Key("float", "s", "simulated time between checkpoints during wetdem run (each "
+                                   "rewrites checkpoint.npz and series.nc atomically; wetdem run --resume DIR "
+                                   "continues from the last one); auto = a tenth of the duration; 0 = only at the "
+                                   "end", "auto", low=0.0, auto=True),
         "fields": Key("bool", doc="write fields.nc (coarse-grained fields, see [fields]) at the end of wetdem run",
                       default=True),
         "vtk_interval": Key("float", "s", "interval of VTK particle snapshots DIR/vtk/particles_NNNN.vtp for "

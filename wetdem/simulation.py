@@ -109,15 +109,17 @@ class ParticleView:
         self._sim.liquid.film[:] = values[self._sim.P.ids]
 
 
-def _initial_particles(scene, species_index):
+def _initial_particles(scene, species_index, state=None):
     """Centres, radii, velocities, angular velocities, species rows and carrier walls (−1: a free
-    particle; else the wall a fixed rough-wall particle moves with) from the scene's [particles]."""
+    particle; else the wall a fixed rough-wall particle moves with) from the scene's [particles] (or from
+    ``state``, a loaded checkpoint, which takes precedence)."""
     parts = scene["particles"]
     geo = scene["geometry"]
-    history = None
-    if parts["start"] is not None:
+    history = state
+    if state is None and parts["start"] is not None:
         import os
         history = load_state(os.path.join(scene.base_dir, parts["start"]))
+    if history is not None:
         pos, radii = history["positions"], history["radii"]
         vel, omega = history["velocities"], history["angular_velocities"]
         names = [str(s) for s in history["species_names"]]
@@ -165,17 +167,22 @@ def choose_threads(requested, n_particles):
 
 
 class Simulation:
-    """A DEM run of one scene. ``sim.run(duration)`` advances it; ``sim.particles`` shows the state."""
+    """A DEM run of one scene. ``sim.run(duration)`` advances it; ``sim.particles`` shows the state.
+    ``restart``: a checkpoint (path or ``wetdem.io.checkpoint.load_checkpoint``) of a run of this scene,
+    which the new simulation continues bit for bit (no generation, no settling)."""
 
-    def __init__(self, scene, threads=None):
+    def __init__(self, scene, threads=None, restart=None):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         sim_t = self.scene["simulation"]
         threads = threads if threads is not None else sim_t["threads"]
+        if restart is not None and not isinstance(restart, dict):   # a checkpoint file's path
+            from .io.checkpoint import load_checkpoint
+            restart = load_checkpoint(restart)
         self._requested_threads = threads
         self.species_names = [s["name"] for s in self.scene.species]
         species_index = {name: k for k, name in enumerate(self.species_names)}
         self.tables = pair_tables(self.scene.species)
-        pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index)
+        pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index, restart)
         density = np.array([s["density"] for s in self.scene.species])[spc]
         mass = density * 4.0 / 3.0 * math.pi * radii ** 3
         free = carrier < 0
@@ -211,7 +218,7 @@ class Simulation:
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)
         if geo["kind"] == "split-bottom":
-            split_bottom.check_sector_width(geo, cell)
+            split_bottom.check_sector_width(geo, cell, float(radii.min()))
         g = sim_t["gravity"]
         self.params = np.zeros(engine.N_PARAMS)
         self.params[[engine.DT, engine.GX, engine.GY, engine.GZ]] = [self.dt, g[0], g[1], g[2]]
@@ -237,6 +244,10 @@ class Simulation:
         self._warn_validity(radii)
         self.step_count = 0
         self.start_time = 0.0
+        if restart is not None:   # a checkpoint (wetdem.io.checkpoint): every engine array as it was saved
+            from .io.checkpoint import restore_checkpoint
+            restore_checkpoint(self, restart)
+            return
         saved_forces = None
         if history is not None:
             restore_history(self, history)   # the saved history goes into the list before the first build
@@ -333,7 +344,9 @@ class Simulation:
             return True
         if status == engine.LOST_CONTACT:
             raise SimulationError(f"{self.counters[engine.LOST]} touching or bridged pairs were missing after a "
-                                  "neighbour rebuild; stopping rather than lose a contact or its liquid")
+                                  f"neighbour rebuild at t = {self.time:.6g} s: particles moved farther in one step "
+                                  f"than the skin allows — the run has most likely gone unstable (dt = {self.dt:.3g} s, "
+                                  f"t_c = {self.contact_time:.3g} s); stopping rather than lose a contact or its liquid")
         return False
 
     def _prime(self, saved_forces=None):

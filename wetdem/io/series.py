@@ -14,19 +14,26 @@ COLUMNS = {
     "n_bridges": ("1", "capillary bridges (touching or stretched)"),
     "kinetic_energy": ("J", "translational plus rotational kinetic energy"),
     "neighbor_builds": ("1", "neighbour-list builds so far"),
+    "n_outside": ("1", "particles outside the domain (kept in the run; wetdem.guard)"),
+    "liquid_outside": ("m3", "liquid on the particles outside the domain (films, wall bridges, half of each "
+                       "bridge; still part of liquid_total)"),
 }
 
 
 class SeriesRecorder:
-    """Observer that appends one row per call (the simulation calls it at every output time)."""
+    """Observer that appends one row per call (the simulation calls it at every output time); with a
+    ``guard`` (wetdem.guard.Guard) it runs the guard's checks first and reports its escape count."""
 
-    def __init__(self):
+    def __init__(self, guard=None):
         self.rows = {name: [] for name in COLUMNS}
         self.time = []
+        self.guard = guard
 
     def __call__(self, sim):
         if self.time and sim.time <= self.time[-1]:
             return
+        if self.guard is not None:
+            self.guard(sim)
         balance = sim.liquid_balance()
         self.time.append(sim.time)
         self.rows["liquid_film"].append(balance["film"])
@@ -37,6 +44,8 @@ class SeriesRecorder:
         self.rows["n_bridges"].append(sim.n_bridges())
         self.rows["kinetic_energy"].append(sim.kinetic_energy())
         self.rows["neighbor_builds"].append(int(sim.counters[1]))
+        self.rows["n_outside"].append(0 if self.guard is None else self.guard.n_outside)
+        self.rows["liquid_outside"].append(0.0 if self.guard is None else self.guard.liquid_outside)
 
     def dataset(self, scene_toml=""):
         data = {}
@@ -51,5 +60,8 @@ class SeriesRecorder:
     def write(self, path, scene_toml=""):
         """Write series.nc atomically (temporary file, then rename)."""
         ds = self.dataset(scene_toml)
-        with atomic_path(path, ".nc") as tmp:
-            ds.to_netcdf(tmp, engine="netcdf4")
+        try:
+            with atomic_path(path, ".nc") as tmp:
+                ds.to_netcdf(tmp, engine="netcdf4")
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror or str(exc), path) from None

@@ -12,8 +12,8 @@ from ..state import NO_IMAGE, inverse_image
 from .atomic import atomic_path
 
 
-def save_state(path, sim):
-    """Write the current state of ``sim`` to ``path`` (atomically)."""
+def state_arrays(sim):
+    """The arrays of a saved state (user numbering), as a dict for ``np.savez``."""
     parts = sim.particles
     pairs, touch, xi, bridge, share, image = sim.history_pairs(with_images=True)
     arrays = dict(positions=parts.positions, velocities=parts.velocities,
@@ -28,9 +28,23 @@ def save_state(path, sim):
         arrays["wall_xi"] = sim.walls.xi[order]
     if sim.wet:
         arrays["wall_bridge"] = sim.liquid.wall_bridge[order]
-    with atomic_path(path, ".npz") as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+    return arrays
+
+
+def write_npz(path, arrays):
+    """``np.savez`` to ``path`` through a temporary file and a rename; a failed write (a full disk) raises
+    OSError naming ``path`` and leaves the previous file as it was."""
+    try:
+        with atomic_path(path, ".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), path) from None
+
+
+def save_state(path, sim):
+    """Write the current state of ``sim`` to ``path`` (atomically)."""
+    write_npz(path, state_arrays(sim))
 
 
 def load_state(path):
