@@ -74,6 +74,21 @@ def check_sector_width(geometry, cell, smallest_radius):
                          "widen it or enlarge inner_radius", geometry["sector_deg"])
 
 
+def split_rows(r_s, r, alpha):
+    """Two rows of touching rough grains of radius r along the split, centres at ρ = R_s − r (disc) and
+    R_s + r (ring), z = r: the ring's grains pass the disc's with their surfaces just touching at the
+    split, so no free grain can drop between a still and a moving rough grain and be pinched there."""
+    import numpy as np
+    centres, carriers = [], []
+    for rho, wall in ((r_s - r, BOTTOM_DISC), (r_s + r, BOTTOM_RING)):
+        count = int(alpha / (2.0 * math.asin(min(1.0, r / rho))))
+        step = alpha / count
+        phi = (np.arange(count) + 0.5) * step
+        centres.append(np.column_stack([rho * np.cos(phi), rho * np.sin(phi), np.full(count, r)]))
+        carriers.append(np.full(count, wall, np.int32))
+    return np.concatenate(centres), np.concatenate(carriers)
+
+
 def fill(particles, geometry, seed):
     """Generated particles of the cell: the rough-wall layers (when geometry.walls = 'rough') and the
     free particles, all without overlap in the sector. Returns centres, radii, and the carrier wall of
@@ -101,6 +116,8 @@ def fill(particles, geometry, seed):
             (r_i, r_i + 2.0 * r, top),
             (r_o - 2.0 * r, r_o, top),
         ]
+        rows, row_carrier = split_rows(r_s, r, alpha)
+        pos, fixed_radii, carrier = rows, np.full(len(rows), r), row_carrier
         for k, (a, b, z_top) in enumerate(layers):
             guess = int(2.0 * (alpha / 2.0) * (b * b - a * a) * z_top / (4.0 / 3.0 * math.pi * r ** 3)) + 16
             trial = np.concatenate([fixed_radii, np.full(guess, r)])
@@ -110,8 +127,14 @@ def fill(particles, geometry, seed):
                                  300, start, len(pos))
             new = out[len(pos):placed]
             rho = np.hypot(new[:, 0], new[:, 1])
-            wall = np.where(rho < r_s, BOTTOM_DISC, BOTTOM_RING) if k == 0 else np.full(len(new), 1 + k)
-            pos, fixed_radii = out[:placed], trial[:placed]
+            keep = np.ones(len(new), bool)
+            if k == 0:   # the rows along the split are the only rough grains within r of it
+                keep = np.abs(rho - r_s) >= r
+                wall = np.where(rho < r_s, BOTTOM_DISC, BOTTOM_RING)[keep]
+            else:
+                wall = np.full(len(new), 1 + k)
+            fixed_radii = np.concatenate([fixed_radii, trial[len(pos):placed][keep]])
+            pos = np.concatenate([pos, new[keep]])
             carrier = np.concatenate([carrier, wall.astype(np.int32)])
     all_radii = np.concatenate([fixed_radii, radii])
     start = np.zeros((len(all_radii), 3))
