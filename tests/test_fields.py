@@ -504,7 +504,7 @@ def test_default_grid_of_the_split_bottom_cell():
                                                           inv_mass=np.array([1.0, 1.0, 0.0])))
     grid = grid_for(fake)
     assert grid.coordinates == "rz" and grid.method == "gaussian"
-    top = 0.02 + 1.2e-3 + 2.2e-3          # one bin above the highest free particle (below the wall height)
+    top = 11 * 2.2e-3     # whole bins, one above the highest free particle (0.0212 m), below the wall height
     np.testing.assert_allclose(grid.ranges, [[0.0147, 0.11], [0.0, math.radians(30.0)], [0.0, top]])
     np.testing.assert_array_equal(grid.bins, [round((0.11 - 0.0147) / 2.2e-3), 1, round(top / 2.2e-3)])
     assert grid.width == pytest.approx(1.1e-3)                   # the mean radius of the moving particles

@@ -510,7 +510,8 @@ def grid_for(sim):
     if coords == "rz":
         if geo["kind"] == "split-bottom":
             r_lo, r_hi = geo["inner_radius"], geo["outer_radius"]
-            z_lo, z_hi = 0.0, min(geo["height"], float(high[2]) + size)   # up to just above the packing
+            # up to a whole number of bins just above the packing (the same grid for runs from one start)
+            z_lo, z_hi = 0.0, min(geo["height"], size * math.ceil((float(high[2]) + size) / size))
             walls = {(0, 0): r_lo, (0, 1): r_hi, (2, 0): 0.0}
             sector = math.radians(geo["sector_deg"])
         else:
@@ -528,7 +529,7 @@ def grid_for(sim):
         if geo["kind"] == "split-bottom":
             r_o = geo["outer_radius"]
             low[:2], high[:2] = -r_o, r_o
-            low[2], high[2] = 0.0, min(geo["height"], float(high[2]) + size)
+            low[2], high[2] = 0.0, min(geo["height"], size * math.ceil((float(high[2]) + size) / size))
             walls = {(2, 0): 0.0}
         ranges = [list(table["x_range"] or (low[0], high[0])), list(table["y_range"] or (low[1], high[1])),
                   list(table["z_range"] or (low[2], high[2]))]

@@ -1,0 +1,133 @@
+"""wetdem study: a tiny study end to end on a real dask LocalCluster (docs/studies.md).
+
+Two bridge volumes of a thin mini cell (300 free particles, 0.1 s of shear after one shared settling), a
+migration run matched to one of them, and a run that fails on purpose; then a re-run that skips what is
+complete and redoes a run whose done.json is gone. One LocalCluster serves the whole module (the numba
+kernels load from the on-disk cache in its worker processes once).
+"""
+import json
+import os
+
+import numpy as np
+import pytest
+import tomllib
+import xarray as xr
+from dask.distributed import LocalCluster
+
+from wetdem.cli import main
+from wetdem.errors import SceneError
+from wetdem.study import load_study, plan, run_study
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MINI = os.path.join(ROOT, "models", "split-bottom-mini.toml")
+
+TINY = f"""
+[study]
+name = "tiny"
+scene = "{MINI}"
+out = "runs"
+duration = 0.1
+workers = 2
+window = 0.05
+snapshot_interval = 0.01
+set = {{ "particles.count" = 300, "particles.settle_max_time" = 0.25, "simulation.output_interval" = 0.01 }}
+
+[settle]
+enabled = true
+
+[sweep]
+bridge_volume = [5e-12, 2e-11]
+dialect = ["wetdem"]
+
+[migration]
+match = [2e-11]
+dialect = ["wetdem"]
+
+[[run]]
+name = "broken"
+mode = "fixed"
+set = {{ "liquid.mode" = "fixed", "liquid.bridge_volume" = -1.0 }}
+"""
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    cl = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}, silence_logs=40)
+    yield cl
+    cl.close()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("study")
+    path = folder / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+def test_plan_names_and_matching(tiny):
+    runs = plan(load_study(str(tiny)))
+    names = [r["name"] for r in runs]
+    assert names == ["fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl", "broken"]
+    migr = runs[2]
+    assert migr["match"] == "fixed-wetdem-20nl"
+    assert migr["overrides"]["liquid.max_bridge_volume"] == pytest.approx(4e-11)
+
+
+def test_bad_study_key_names_the_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY.replace("window = 0.05", "windw = 0.05"))
+    with pytest.raises(SceneError, match="study.windw"):
+        load_study(str(bad))
+    assert main(["study", str(bad), "--list"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "study.windw" in err[0]
+
+
+def test_study_end_to_end(cluster, tiny, capsys):
+    out = tiny.parent / "runs"
+    rc = main(["study", str(tiny), "--scheduler", cluster.scheduler_address])
+    captured = capsys.readouterr()
+    assert rc == 1                                          # one run failed on purpose, the others went on
+    assert "run broken failed: SceneError: liquid.bridge_volume" in captured.err
+    assert "runs 5/5 done" in captured.err and "1 failed" in captured.err
+    for name in ("settle", "fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"):
+        assert (out / name / "done.json").is_file(), name
+    assert not (out / "broken" / "done.json").exists()
+    for name in ("fields.nc", "series.nc", "scene.toml", "checkpoint.npz", "study.nc"):
+        assert (out / "fixed-wetdem-20nl" / name).is_file()
+
+    # the per-run study.nc files combine by coordinates; the study file stacks the modes
+    with xr.open_mfdataset([out / "fixed-wetdem-5nl" / "study.nc", out / "fixed-wetdem-20nl" / "study.nc"],
+                           combine="by_coords", data_vars="minimal", coords="minimal", compat="override",
+                           preprocess=lambda d: d.assign_coords(r=np.round(d["r"].values, 12),
+                                                                z=np.round(d["z"].values, 12))) as ds:
+        assert list(ds["bridge_volume"].values) == pytest.approx([5e-12, 2e-11])
+    with xr.open_dataset(out / "tiny.nc") as ds:
+        assert list(ds["mode"].values) == ["fixed", "migration"]
+        assert list(ds["dialect"].values) == ["wetdem"]
+        assert list(ds["bridge_volume"].values) == pytest.approx([5e-12, 2e-11])
+        assert ds["solid_fraction"].dims[:3] == ("mode", "dialect", "bridge_volume")
+        fixed = ds.sel(mode="fixed", dialect="wetdem")
+        assert np.all(np.isfinite(fixed["wall_time"].values))
+        assert np.isnan(ds["wall_time"].sel(mode="migration", dialect="wetdem", bridge_volume=5e-12))
+        # more liquid per bridge → more water; migration starts at the 20 nl run's water content
+        wc = fixed["mean_water_content"].values
+        assert 0 < wc[0] < wc[1]
+        done = json.loads((out / "fixed-wetdem-20nl" / "done.json").read_text())
+        scene = tomllib.loads((out / "migration-wetdem-20nl" / "scene.toml").read_text())
+        assert scene["liquid"]["water_content"] == pytest.approx(done["result"]["water_content"])
+        p = ds["contact_number_probability"].sel(mode="fixed", dialect="wetdem", zone="all")
+        assert np.allclose(p.sum("contact_number"), 1.0)
+
+    # re-run: complete runs are skipped; a run without done.json (as if killed) is done again
+    os.remove(out / "fixed-wetdem-5nl" / "done.json")
+    results, combined = run_study(load_study(str(tiny)), scheduler=cluster.scheduler_address, progress=False)
+    by = {r["name"]: r for r in results}
+    assert by["settle"]["skipped"] and by["fixed-wetdem-20nl"]["skipped"] and by["migration-wetdem-20nl"]["skipped"]
+    assert by["fixed-wetdem-5nl"]["status"] == "complete" and not by["fixed-wetdem-5nl"]["skipped"]
+    assert by["broken"]["status"] == "failed" and "liquid.bridge_volume" in by["broken"]["error"]
+    assert combined and os.path.isfile(combined)
+    summary = json.loads((out / "summary-tiny.json").read_text())
+    assert {r["name"] for r in summary["runs"]} == set(by)
