@@ -483,19 +483,24 @@ def _check_liquid(d):
     check_liquid_table(d)
 
 
+def read_toml(path, key):
+    """The TOML file at ``path`` as a dict; a missing or malformed file is a SceneError naming ``key``."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise SceneError(key, "file not found", path) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(key, f"is not valid TOML: {exc}", path) from None
+
+
 def load_scene(source, overrides=None):
     """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys."""
     if isinstance(source, Scene):
         source = source.data
     if isinstance(source, (str, os.PathLike)):
         path = os.fspath(source)
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise SceneError("scene", "file not found", path) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise SceneError("scene", f"is not valid TOML: {exc}", path) from None
+        data = read_toml(path, "scene")
         base_dir, name = os.path.dirname(os.path.abspath(path)), path
     elif isinstance(source, dict):
         data, base_dir, name = copy.deepcopy(source), ".", None

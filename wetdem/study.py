@@ -35,9 +35,9 @@ import time
 import traceback
 
 import numpy as np
-import tomllib
 
 from .errors import SceneError
+from .scene import load_scene, read_toml
 
 # ---- the study file -----------------------------------------------------------------------------------
 STUDY_KEYS = {
@@ -107,13 +107,7 @@ def _volumes(value, key, allow_zero=True):
 def load_study(path, out=None):
     """Read and check a study file; returns a plain dict with every path made absolute. ``out`` replaces
     study.out (a path relative to the current directory)."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SceneError("STUDY", "file not found", path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError("STUDY", f"is not valid TOML: {exc}", path) from None
+    data = read_toml(path, "STUDY")
     for table in data:
         if table not in STUDY_KEYS:
             raise SceneError(table, "is not a study table (valid: " + ", ".join(STUDY_KEYS) + ")")
@@ -272,7 +266,6 @@ def settle_task(study):
     _start_threads()
     try:
         from .io.state_file import save_state
-        from .scene import load_scene
         from .simulation import Simulation
         folder = os.path.join(study["out"], "settle")
         over = dict(study["set"])
@@ -354,7 +347,6 @@ def run_task(study, run, settled=None, matched=None):
                                    + (f": {matched.get('error')}" if matched else ""))
             over["liquid.water_content"] = float(matched["water_content"])
         over.update(THREAD_OVERRIDES)
-        from .scene import load_scene
         scene = load_scene(study["scene"], over)
         folder = os.path.join(study["out"], name)
         key = _key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
