@@ -19,12 +19,6 @@ def _parse_sets(items):
     return overrides
 
 
-def _prepare_out(folder):
-    """Create the output folder and prove it is writable before any work is spent."""
-    from .runner import prepare_out
-    prepare_out(folder)
-
-
 def cmd_run(args):
     from .runner import resume, run_scene
     if args.resume is not None:
