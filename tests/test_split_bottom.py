@@ -67,8 +67,9 @@ def surface_profile(sim, n_bins=20):
 @pytest.mark.slow
 def test_mini_cell_develops_a_surface_shear_band():
     """After settling and 3 s of shear the surface flow of the mini cell is the erf profile: a band centre
-    between the inner cylinder and the split, still inside, co-rotating outside."""
-    from wetdem.analysis import fit_erf
+    between the inner cylinder and the split, at rest next to the inner cylinder, co-rotating next to the
+    outer one, and the profile close to the fitted erf."""
+    from wetdem.analysis import erf_profile, fit_erf
     sim = wetdem.Simulation(wetdem.load_scene(MINI, {"simulation.progress": False}))
     sim.run(2.0)
     profiles = []
@@ -80,8 +81,12 @@ def test_mini_cell_develops_a_surface_shear_band():
     geo = sim.scene["geometry"]
     assert geo["inner_radius"] < centre < geo["split_radius"]
     assert 0.0 < width < 0.5 * (geo["outer_radius"] - geo["inner_radius"])
-    assert abs(np.nanmean(ratio[r < centre - 2 * width])) < 0.1
-    assert abs(np.nanmean(ratio[r > centre + 2 * width]) - 1.0) < 0.1
+    finite = np.isfinite(ratio)
+    assert finite.sum() >= 10
+    inner, outer = ratio[finite][0], ratio[finite][-1]   # next to the still inner and the turning outer cylinder
+    assert abs(inner) < 0.1 and abs(outer - 1.0) < 0.1
+    residual = ratio[finite] - erf_profile(r[finite], centre, width)
+    assert np.sqrt(np.mean(residual ** 2)) < 0.1
     assert sim.liquid_balance()["total"] == pytest.approx(sim.scene["liquid"]["water_content"]
                                                          * np.sum(4 / 3 * np.pi * sim.particles.radii ** 3), rel=1e-12)
 
