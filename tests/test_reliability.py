@@ -444,7 +444,7 @@ def test_malformed_scenes_are_refused_cleanly(m):
     error.txt."""
     data = _base_scene()
     if m[0] == "value":
-        (printed, where, spec), value = m[1], m[2]
+        (printed, where, _), value = m[1], m[2]
         _apply(data, where, value)
         expected = printed
     else:

@@ -74,7 +74,6 @@ def move_walls(walls, dt):
     build (a plane moving within itself, or a cylinder along its axis, has not moved its surface)."""
     largest = 0.0
     for w in range(walls.kind.shape[0]):
-        e0 = e1 = e2 = 0.0
         for a in range(3):
             walls.point[w, a] += dt * walls.velocity[w, a]
         e0 = walls.point[w, 0] - walls.point_at_build[w, 0]
