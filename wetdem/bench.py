@@ -111,15 +111,20 @@ def compile_times():
 
 
 def _peer(name, packing, steps, threads):
-    here = os.path.join(os.path.dirname(__file__), "..", "studies", "benchmarks", "peers")
-    sys.path.insert(0, os.path.abspath(here))
+    """One timed run of a peer code (studies/benchmarks/peers: liggghts, yade) on the same packing."""
+    here = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "studies", "benchmarks", "peers"))
+    if here not in sys.path:
+        sys.path.insert(0, here)
     if name == "liggghts":
         from liggghts import run_liggghts
         res = run_liggghts(packing, steps, threads=threads, processors="* * 1")
-        return dict(code="liggghts", n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
-                    particle_steps_per_s=res["particle_steps_per_s"],
-                    us_per_particle_step=res["us_per_particle_step"])
-    raise ValueError(f"unknown peer code {name!r}; known: liggghts")
+    elif name == "yade":
+        from yade import run_yade
+        res = run_yade(packing, steps, threads=threads)
+    else:
+        raise ValueError(f"unknown peer code {name!r}; known: liggghts, yade")
+    return dict(code=name, n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
+                particle_steps_per_s=res["particle_steps_per_s"], us_per_particle_step=res["us_per_particle_step"])
 
 
 def table(results):
