@@ -214,3 +214,49 @@ def test_wet_wall_bridge_from_particle_film_only():
     assert seen_bridge and sim.n_bridges() == 0
     assert sim.particles.film_volumes[0] == v
     assert sim.particles.velocities[0, 2] > 0      # it got away
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_event_list_overflow_scans_to_the_same_bits(threads):
+    """The force chunks list their flagged pairs for the event pass; when a list overflows the pass scans
+    the whole neighbour list instead. A list of length 1 (overflowing in most steps with events) must give
+    the same trajectory, films and bridges, bit for bit."""
+    runs = []
+    for length in (None, 1):
+        sim = wetdem.Simulation(shaken_wet_scene(threads=threads))
+        if length is not None:
+            chunks = sim.liquid.found.shape[0]
+            sim.liquid = sim.liquid._replace(found=np.zeros((chunks, length, 2), np.int64))
+        shake(sim, 3000)
+        assert sim.liquid.tally[0] > 100 and sim.liquid.tally[1] > 20
+        runs.append((sim.particles.positions, sim.particles.film_volumes, sim.bridges()[1]))
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+
+
+def test_wet_list_holds_bridges_and_pairs_within_the_skin():
+    """After each build the wet list holds every bridged pair and every pair whose gap is within the skin
+    (brute force over all pairs and their periodic images), and no bridgeless pair beyond it."""
+    sim = wetdem.Simulation(shaken_wet_scene())
+    skin = sim.params[wetdem.engine.SKIN]
+    stretched = 0
+    for _ in range(6):
+        shake(sim, 300)
+        status = wetdem.engine.rebuild(sim.P, sim.F, sim.NL, sim.NS, sim.grid, sim.scratch, sim.params,
+                                       sim.counters, sim.walls, sim.periodic, sim.liquid)
+        assert status == wetdem.engine.OK
+        pos, radius = sim.P.pos, sim.P.radius
+        n = len(radius)
+        box = np.asarray(sim.scene["geometry"]["upper"]) - np.asarray(sim.scene["geometry"]["lower"])
+        d = pos[:, None, :] - pos[None, :, :]
+        d -= box * np.round(d / box)              # nearest image (the box is more than 2 reaches wide)
+        gap = np.linalg.norm(d, axis=2) - radius[:, None] - radius[None, :]
+        m = sim.NL.start[-1]
+        i = np.repeat(np.arange(n), np.diff(sim.NL.start))
+        listed = set(zip(i.tolist(), sim.NL.j[:m].tolist()))
+        bridged = {p for p, v in zip(zip(i.tolist(), sim.NL.j[:m].tolist()), sim.NL.bridge[:m]) if v > 0}
+        near = {(a, b) for a, b in zip(*np.nonzero(np.triu(gap < skin, 1)))}
+        assert near <= listed
+        assert listed - near <= bridged
+        stretched += len(bridged - near)
+    assert stretched > 0                                   # bridges beyond the skin were kept

@@ -17,8 +17,9 @@ from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .liquid import (BREAK, CAP_RATIO, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE, SOULIE_EFFECTIVE, THETA,
-                     event_pass)
-from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, layout_grid,
+                     event_pass, flag_event)
+from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
+                        layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
 from .state import NO_IMAGE
 
@@ -64,8 +65,9 @@ def _rupture_gap(ri, rj, volume, law):
 
 @njit(cache=True)
 def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
-                tension, friction, shift, rot, bridge, event, lpar, lint):
-    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
+                tension, friction, shift, rot, bridge, event, found, chunk, lpar, lint):
+    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j);
+    in a wet scene the pairs it flags for the event pass go into found[chunk] (returns how many).
 
     Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
     tuple, which would cost an atomic operation per access."""
@@ -76,7 +78,8 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     events = 0
     for i in range(i0, i1):
         events += _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t,
-                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, law)
+                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, found,
+                               chunk, events, law)
     return events
 
 
@@ -88,7 +91,8 @@ def _turn(c, s, x, y):
 
 @njit(cache=True, inline="always")
 def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                 gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, law):
+                 gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, found, chunk, flagged,
+                 law):
     """Forces of particle i's pairs. A periodic image of j is x_j' = R x_j + t (R about the z axis; a
     translation t in a box, a rotation by ±α across a sector seam): the pair is evaluated with j's
     position, velocity and spin in that image, and j receives the reaction turned back, −Rᵀ F."""
@@ -133,6 +137,7 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                     rj = radius[j]
                     if gap >= _rupture_gap(ri, rj, volume, law):
                         event[k] = BREAK
+                        flag_event(found, chunk, flagged + events, i, k)
                         events += 1
                     else:
                         fc = _bridge_force(ri, rj, gap, volume, law) / dist
@@ -177,6 +182,7 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                 F2 -= fc * n2
             elif not touch[k]:
                 event[k] = FORM
+                flag_event(found, chunk, flagged + events, i, k)
                 events += 1
         touch[k] = 1
         if friction:
@@ -299,10 +305,11 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, lpar, lint, counts, wall_bridge, wall_event):
+def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, lpar, lint, counts, wall_bridge,
+               wall_event):
     """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]; in a wet scene
-    (the liquid arguments are not None) also capillary forces, with the formations and ruptures found by
-    chunk c counted in counts[c]."""
+    (the liquid arguments are not None) also capillary forces, with the pair and wall formations and
+    ruptures found by chunk c counted in counts[c] and its flagged pairs listed in found[c]."""
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
@@ -323,13 +330,16 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, lpar, lint
                 tq[i, 0] = 0.0
                 tq[i, 1] = 0.0
                 tq[i, 2] = 0.0
-        found = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
-                            touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, lpar, lint)
+        pair_events = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner,
+                                  image, touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event,
+                                  found, c, lpar, lint)
+        wall_events = 0
         if walls is not None:
-            found += _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq, dt,
-                                 tension, friction, wall_bridge, wall_event, lpar, lint)
+            wall_events = _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
+                                      dt, tension, friction, wall_bridge, wall_event, lpar, lint)
         if counts is not None:
-            counts[c] = found
+            counts[c, 0] = pair_events
+            counts[c, 1] = wall_events
 
 
 @njit(cache=True, parallel=True)
@@ -466,6 +476,11 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, friction, periodic.rotation)
     else:
         lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, friction, None)
+    if liquid is not None:
+        if periodic is not None:
+            n_pairs = drop_unbridged(NS, n_pairs, P.pos, P.radius, params[SKIN], periodic.shift, periodic.rotation)
+        else:
+            n_pairs = drop_unbridged(NS, n_pairs, P.pos, P.radius, params[SKIN], None, None)
     copy_list(NS, NL, n_pairs)
     if liquid is not None:
         build_reverse_index(NL, n_pairs)
@@ -487,12 +502,12 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
 def forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid):
     """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
     if liquid is None:
-        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None)
+        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None, None)
     else:
-        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.lpar, liquid.lint,
-                   liquid.counts, liquid.wall_bridge, liquid.wall_event)
+        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.found, liquid.lpar,
+                   liquid.lint, liquid.counts, liquid.wall_bridge, liquid.wall_event)
         if liquid.counts.sum() > 0:
-            event_pass(P.radius, NL, liquid)
+            event_pass(P.radius, NL, liquid, False)
 
 
 @njit(cache=True)

@@ -41,7 +41,8 @@ Liquid = namedtuple("Liquid", [
     "film",          # (N,) m^3, film volume on each particle (stored order)
     "lpar",          # float64 parameters, indices below
     "lint",          # int64 switches, indices below
-    "counts",        # (C,) int64, events found by each force chunk in this step
+    "counts",        # (C, 2) int64, events found by each force chunk in this step: pairs, walls
+    "found",         # (C, L, 2) int64, (i, k) of the first L pairs each force chunk flagged, in pair order
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
     "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 unless liquid.wet_walls)
@@ -63,6 +64,9 @@ FORMATION_IDS = {"equal-split": 0, "whole-film": 1, "film-fraction": 2}
 ORDER_IDS = {"batched": 0, "sequential": 1}
 RUPTURE_RULE_IDS = {"to-films": 0, "own-share": 1, "to-bridges": 2, "fill-deficits": 3, "proportional-exchange": 4}
 FORM, BREAK = 1, 2
+# per-chunk event list length: one pair in EVENT_LIST_FRACTION particles per step (at least EVENT_LIST_MIN);
+# a step that flags more is handled by a scan of the whole list
+EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
 def resolved_switches(liquid_table):
@@ -112,7 +116,9 @@ def make_liquid(scene, radii, n_chunks, n_walls):
         else:
             film = np.full(n, table["film_volume"] or 0.0)
     walls = n_walls if table["wet_walls"] else 0
-    return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros(n_chunks, np.int64),
+    listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
+    return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
+                  found=np.zeros((n_chunks, listed, 2), np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
@@ -261,87 +267,136 @@ def _offer(film_now, film0, n_new, rule, sequential, lpar):
 
 
 @njit(cache=True)
-def event_pass(radius, nl, liquid):
-    """Apply the formations and ruptures that the force pass flagged, serially in pair order."""
+def flag_event(found, chunk, m, i, k):
+    """Record the m-th flagged pair (i, k) of force chunk ``chunk`` in its event list (if it has room)."""
+    if m < found.shape[1]:
+        found[chunk, m, 0] = i
+        found[chunk, m, 1] = k
+
+
+@njit(cache=True)
+def _flagged_pairs(nl, liquid, scan):
+    """(i, k) of every pair with an event, in pair order, and their number: the force chunks' lists
+    joined in place (chunk c covers a range of i after chunk c − 1's), or, with ``scan`` or when a
+    list overflowed, a scan of the whole neighbour list (allocates; rare)."""
+    found, counts = liquid.found, liquid.counts
+    n_chunks, listed = found.shape[0], found.shape[1]
+    flat = found.reshape(n_chunks * listed, 2)
+    if not scan:
+        for c in range(n_chunks):
+            if counts[c, 0] > listed:
+                scan = True
+    if not scan:
+        m = 0
+        for c in range(n_chunks):
+            for e in range(counts[c, 0]):
+                flat[m, 0] = found[c, e, 0]
+                flat[m, 1] = found[c, e, 1]
+                m += 1
+        return flat, m
+    start, event = nl.start, nl.event
+    n = start.shape[0] - 1
+    m = 0
+    for k in range(start[n]):
+        if event[k] != 0:
+            m += 1
+    pairs = np.empty((m, 2), np.int64)
+    m = 0
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            if event[k] != 0:
+                pairs[m, 0] = i
+                pairs[m, 1] = k
+                m += 1
+    return pairs, m
+
+
+@njit(cache=True)
+def event_pass(radius, nl, liquid, scan):
+    """Apply the formations and ruptures that the force pass flagged, serially in pair order. The
+    flagged pairs come from the force chunks' event lists, or (``scan``: flags set elsewhere) from a
+    scan of the neighbour list."""
     film, film0, n_form = liquid.film, liquid.film_start, liquid.n_form
     lpar, lint = liquid.lpar, liquid.lint
-    start, partner, bridge, share, event = nl.start, nl.j, nl.bridge, nl.share, nl.event
+    partner, bridge, share, event = nl.j, nl.bridge, nl.share, nl.event
     slots_k, slots_room = liquid.slots_k, liquid.slots_room
-    n = start.shape[0] - 1
+    pairs, n_flagged = _flagged_pairs(nl, liquid, scan)
     fixed = lint[MODE] == FIXED
     sequential = lint[ORDER] == 1
     rule = lint[FORMATION]
     # formations: count each particle's new bridges and keep its film at the start of the pass
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            if event[k] == FORM:
-                j = partner[k]
-                n_form[i] = 0
-                n_form[j] = 0
-                film0[i] = film[i]
-                film0[j] = film[j]
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            if event[k] == FORM:
-                n_form[i] += 1
-                n_form[partner[k]] += 1
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            if event[k] != FORM:
-                continue
-            event[k] = 0
+    for e in range(n_flagged):
+        i, k = pairs[e, 0], pairs[e, 1]
+        if event[k] == FORM:
             j = partner[k]
-            if fixed:
-                v = lpar[FIXED_VOLUME]
-                liquid.tally[0] += 1
-                bridge[k] = v
-                share[k, 0] = 0.5 * v
-                share[k, 1] = 0.5 * v
-                continue
-            oi = _offer(film[i], film0[i], n_form[i], rule, sequential, lpar)
-            oj = _offer(film[j], film0[j], n_form[j], rule, sequential, lpar)
-            vmax = _bridge_cap(lpar, radius[i], radius[j])
-            total = oi + oj
-            if total > vmax:
-                scale = vmax / total
-                oi *= scale
-                oj *= scale
-            if oi + oj <= 0.0:
-                continue
+            n_form[i] = 0
+            n_form[j] = 0
+            film0[i] = film[i]
+            film0[j] = film[j]
+    for e in range(n_flagged):
+        i, k = pairs[e, 0], pairs[e, 1]
+        if event[k] == FORM:
+            n_form[i] += 1
+            n_form[partner[k]] += 1
+    for e in range(n_flagged):
+        i, k = pairs[e, 0], pairs[e, 1]
+        if event[k] != FORM:
+            continue
+        event[k] = 0
+        j = partner[k]
+        if fixed:
+            v = lpar[FIXED_VOLUME]
             liquid.tally[0] += 1
-            bridge[k] = oi + oj
-            share[k, 0] = oi
-            share[k, 1] = oj
-            film[i] -= oi
-            film[j] -= oj
+            bridge[k] = v
+            share[k, 0] = 0.5 * v
+            share[k, 1] = 0.5 * v
+            continue
+        oi = _offer(film[i], film0[i], n_form[i], rule, sequential, lpar)
+        oj = _offer(film[j], film0[j], n_form[j], rule, sequential, lpar)
+        vmax = _bridge_cap(lpar, radius[i], radius[j])
+        total = oi + oj
+        if total > vmax:
+            scale = vmax / total
+            oi *= scale
+            oj *= scale
+        if oi + oj <= 0.0:
+            continue
+        liquid.tally[0] += 1
+        bridge[k] = oi + oj
+        share[k, 0] = oi
+        share[k, 1] = oj
+        film[i] -= oi
+        film[j] -= oj
     # ruptures
     rrule = lint[RUPTURE_RULE]
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            if event[k] != BREAK:
-                continue
-            j = partner[k]
-            v = bridge[k]
-            bridge[k] = 0.0
-            event[k] = 0
-            liquid.tally[1] += 1
-            si, sj = share[k, 0], share[k, 1]
-            share[k, 0] = 0.0
-            share[k, 1] = 0.0
-            if fixed:
-                continue
-            if rrule == RULE_OWN_SHARE and si + sj > 0.0:
-                gi = v * si / (si + sj)
-                film[i] += gi
-                film[j] += v - gi
-            elif rrule == RULE_PROPORTIONAL:
-                wi = radius[i] ** 3
-                gi = v * wi / (wi + radius[j] ** 3)
-                film[i] += gi
-                film[j] += v - gi
-            else:
-                _return_liquid(i, 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
-                _return_liquid(j, v - 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
+    for e in range(n_flagged):
+        i, k = pairs[e, 0], pairs[e, 1]
+        if event[k] != BREAK:
+            continue
+        j = partner[k]
+        v = bridge[k]
+        bridge[k] = 0.0
+        event[k] = 0
+        liquid.tally[1] += 1
+        si, sj = share[k, 0], share[k, 1]
+        share[k, 0] = 0.0
+        share[k, 1] = 0.0
+        if fixed:
+            continue
+        if rrule == RULE_OWN_SHARE and si + sj > 0.0:
+            gi = v * si / (si + sj)
+            film[i] += gi
+            film[j] += v - gi
+        elif rrule == RULE_PROPORTIONAL:
+            wi = radius[i] ** 3
+            gi = v * wi / (wi + radius[j] ** 3)
+            film[i] += gi
+            film[j] += v - gi
+        else:
+            _return_liquid(i, 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
+            _return_liquid(j, v - 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
+    if not scan and liquid.counts[:, 1].sum() == 0:
+        return
     # particle-wall bridges: formed from the particle film only, returned to it whole
     wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
     for i in range(wall_bridge.shape[0]):

@@ -315,6 +315,50 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
 
 
 @njit(cache=True)
+def drop_unbridged(nl, n_pairs, pos, radius, cut, shift, rot):
+    """Drop from a freshly built wet list (its history carried) the pairs that hold no bridge and whose
+    surface gap exceeds ``cut`` (the skin) [m]; returns the number of pairs kept.
+
+    A wet list is built with the reach of the longest bridge, s_c(V_max) + skin, so that no stretched
+    bridge leaves it. A pair without a bridge only forms one on contact, which it cannot make before the
+    next build unless its gap is within the skin (a build follows any half-skin displacement), so the
+    force pass need not visit it. j's image is x_j' = R x_j + t, as in the force pass."""
+    start, partner, image, bridge = nl.start, nl.j, nl.image, nl.bridge
+    n = start.shape[0] - 1
+    kept = 0
+    lo = start[0]
+    for i in range(n):
+        hi = start[i + 1]
+        start[i] = kept
+        for k in range(lo, hi):
+            j = partner[k]
+            if bridge[k] <= 0.0:
+                xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
+                if shift is not None and image[k] != NO_IMAGE:
+                    c, s = rot[image[k], 0], rot[image[k], 1]
+                    xj0, xj1 = c * xj0 - s * xj1 + shift[image[k], 0], s * xj0 + c * xj1 + shift[image[k], 1]
+                    xj2 += shift[image[k], 2]
+                d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
+                outer = radius[i] + radius[j] + cut
+                if d0 * d0 + d1 * d1 + d2 * d2 >= outer * outer:
+                    continue
+            if kept != k:
+                partner[kept] = j
+                image[kept] = image[k]
+                nl.touch[kept] = nl.touch[k]
+                for a in range(nl.xi.shape[1] if nl.xi.shape[0] > 0 else 0):
+                    nl.xi[kept, a] = nl.xi[k, a]
+                bridge[kept] = bridge[k]
+                nl.share[kept, 0] = nl.share[k, 0]
+                nl.share[kept, 1] = nl.share[k, 1]
+                nl.event[kept] = nl.event[k]
+            kept += 1
+        lo = hi
+    start[n] = kept
+    return kept
+
+
+@njit(cache=True)
 def copy_list(src, dst, n_pairs):
     n = src.start.shape[0]
     for i in range(n):

@@ -32,7 +32,8 @@ from .state_file import state_arrays, write_npz
 FORMAT = "wetdem-checkpoint"
 VERSION = 1
 
-_SKIP = {"liquid": ("lpar", "lint")}          # derived from the scene, rebuilt by Simulation
+# derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
+_SKIP = {"liquid": ("lpar", "lint", "counts", "found")}
 
 
 def _groups(sim):
@@ -124,7 +125,7 @@ def restore_checkpoint(sim, ckpt):
     for group, tup in _groups(sim):
         for name in tup._fields:
             key = f"raw.{group}.{name}"
-            if name in _SKIP.get(group, ()) or (not same_chunks and (group == "F" or name == "counts")):
+            if name in _SKIP.get(group, ()) or (not same_chunks and group == "F"):
                 continue
             if key not in ckpt:
                 raise SceneError("--resume", f"the checkpoint lacks {key} (written by a different scene?)")
