@@ -505,6 +505,8 @@ CONSISTENCY = [
     ("negative checkpoint interval", {"output": {"checkpoint_interval": -1.0}}, "output.checkpoint_interval",
      ">= 0"),
     ("negative overlap limit", {"simulation": dict(SIM, max_overlap=-0.1)}, "simulation.max_overlap", ">= 0"),
+    ("negative energy growth limit", {"simulation": dict(SIM, max_energy_growth=-0.1)},
+     "simulation.max_energy_growth", ">= 0"),
     ("misspelt key", {"simulation": dict(SIM, duraton=1.0)}, "simulation.duraton", "did you mean 'duration'"),
     ("misspelt table", {"liquids": {"mode": "fixed"}}, "liquids", "did you mean 'liquid'"),
 ]

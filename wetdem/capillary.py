@@ -455,8 +455,9 @@ def _resolve_dialect(dialect):
 def _flat(arrays):
     shaped = np.broadcast_arrays(*[np.asarray(a, dtype=np.float64) for a in arrays])
     shape = shaped[0].shape
-    # C-contiguous, writeable float64 copies: one compiled signature for every input kind
-    return shape, [np.require(a, np.float64, ['C', 'W']).ravel() for a in shaped]
+    # C-contiguous, writeable float64 copies: one compiled signature for every input kind (np.require would
+    # hand back a size-1 broadcast view uncopied, whose writeable flag numpy deprecates)
+    return shape, [np.array(a, np.float64, order="C").ravel() for a in shaped]
 
 
 def _result(out, shape):

@@ -77,7 +77,7 @@ def build_parser():
     bench.add_argument("--repeats", type=int, default=3, help="repeats (medians are reported)")
     bench.add_argument("--cache", default=os.path.join("studies", "benchmarks", "out"),
                        help="folder for the settled packings")
-    bench.add_argument("--peers", default="", help="also run these codes on the same packings: liggghts")
+    bench.add_argument("--peers", default="", help="also run these codes on the same packings: liggghts, yade")
     bench.add_argument("--liquid", default="none", help="liquid modes to run: none,fixed,migration")
     bench.add_argument("--compile", action="store_true", help="also measure cold and cached compile time")
     bench.add_argument("--markdown", default="", help="write the table to this markdown file")
@@ -113,7 +113,7 @@ def main(argv=None):
         _report(args, f"wetdem: error: {exc}")
         return 2
     except SimulationError as exc:
-        _report(args, f"wetdem: run stopped: {exc} (the last checkpoint is kept; fix the scene and start again)")
+        _report(args, f"wetdem: run stopped: {exc}")      # wetdem.runner adds the causes and the checkpoint
         return 3
     except OSError as exc:
         where = f" {exc.filename}" if exc.filename else ""

@@ -11,7 +11,8 @@ Order of work (docs/reliability.md):
    a complete checkpoint means complete outputs). Every file goes through a temporary file and a rename.
 On any error the one-line message also goes to DIR/error.txt when DIR exists (removed again by the next
 good run); with bad input that is the only file the run leaves in DIR, and a DIR that did not exist is
-not created.
+not created. A run stopped by a check (SimulationError, exit status 3) keeps series.nc up to the stop
+and the last checkpoint, which passed every check; the message names it, its time and the likely causes.
 
 ``--resume DIR`` rebuilds the Simulation from the checkpoint (bit for bit, wetdem.io.checkpoint), restores
 the recorders (series rows, field accumulators, VTK index) and runs the remaining steps: the outputs are
@@ -105,7 +106,8 @@ def _clear_error(folder):
 
 class Checkpointer:
     """Observer: DIR/checkpoint.npz (with the recorders' state) and DIR/series.nc so far, at the start of
-    the run and every ``interval_steps`` steps (the end is written by ``finish``)."""
+    the run and every ``interval_steps`` steps (the end is written by ``finish``). The guard's checks run
+    first, so a checkpoint on disk always holds a state that passed them (``last_time``: its time)."""
 
     def __init__(self, folder, interval_steps, end_step, recorders, meta, scene_toml):
         self.folder = folder
@@ -116,16 +118,41 @@ class Checkpointer:
         self.scene_toml = scene_toml
         self.written = 0
         self._last = None
+        self.last_time = None
 
     def __call__(self, sim):
         if sim.step_count == self._last or sim.step_count >= self.end_step:
             return
+        guard = self.recorders["series"].guard
+        if guard is not None:
+            guard(sim)             # raises on an unstable state, which is then never checkpointed
         self._last = sim.step_count
         from .io.checkpoint import save_checkpoint
         save_checkpoint(os.path.join(self.folder, "checkpoint.npz"), sim, dict(self.meta, complete=False),
                         self.recorders)
         self.recorders["series"].write(os.path.join(self.folder, "series.nc"), self.scene_toml)
         self.written += 1
+        self.last_time = sim.time
+
+
+def stop_report(sim, out, checkpointer, resumed_time):
+    """What to tell after a SimulationError in ``wetdem run``: the likely causes, where the last good
+    checkpoint is (the last one written, or with none written yet the one a resumed run started from)
+    and what to do with it."""
+    from .guard import likely_causes
+    path = os.path.join(out, "checkpoint.npz")
+    when = checkpointer.last_time if checkpointer is not None and checkpointer.last_time is not None \
+        else resumed_time
+    if checkpointer is None:
+        where = "no checkpoint was written (output.checkpoint_interval = 0)"
+    elif when is None:
+        where = "the start of the run failed the checks already, so no checkpoint was written"
+    else:
+        where = (f"the last good checkpoint is {path} (t = {when:.6g} s; it passed every check) and series.nc "
+                 "holds the rows up to the stop; go on from it with a changed scene: wetdem run SCENE --out NEWDIR "
+                 f"--set particles.start={path} (wetdem run --resume {out} would take the same steps and "
+                 "stop again)")
+    return f"{likely_causes(sim)}; {where}"
 
 
 class _SkipFirst:
@@ -168,7 +195,12 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
     if threads is not None and threads < 0:
         raise SceneError("--threads", "must be >= 0", threads)
     prepare_out(out, BYTES_PER_PARTICLE * _estimate_particles(scene))
-    sim = Simulation(scene, threads=threads)
+    try:
+        sim = Simulation(scene, threads=threads)
+    except SimulationError as exc:
+        raise SimulationError(f"{exc} (while the scene was built and settled, before the first checkpoint; "
+                              "likely causes: particles placed overlapping, or contacts too stiff for "
+                              "simulation.dt)") from None
     duration = scene["simulation"]["duration"] if duration is None else duration
     run_steps = int(round(duration / sim.dt))
     series = SeriesRecorder(Guard(sim))
@@ -250,11 +282,12 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
         observers.append(checkpointer)
     if resumed:
         observers = [_SkipFirst(obs) for obs in observers]
+    resumed_time = sim.time if resumed else None
     try:
         sim.run(remaining * sim.dt, observers=observers, progress=False if quiet else None)
-    except SimulationError:
+    except SimulationError as exc:
         series.write(os.path.join(out, "series.nc"), toml)    # the rows up to the failure, for a look
-        raise
+        raise SimulationError(f"{exc}; {stop_report(sim, out, checkpointer, resumed_time)}") from None
     series.write(os.path.join(out, "series.nc"), toml)
     if fields is not None:
         fields.finish(sim)

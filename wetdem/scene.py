@@ -103,6 +103,11 @@ SCHEMA = Table({
         "max_overlap": Key("float", "1", "wetdem run stops (keeping the last checkpoint) when a touching pair "
                            "overlaps by more than this fraction of the smaller radius; 0 = no check", 0.5,
                            low=0.0),
+        "max_energy_growth": Key("float", "1", "wetdem run stops (keeping the last checkpoint) when the total "
+                                 "mechanical energy (kinetic, gravity, contact springs, capillary bridges) rises above "
+                                 "its lowest value so far by more than this fraction of its scale (the energy at the "
+                                 "start besides gravity plus the work to lift every particle by its diameter); only "
+                                 "in scenes without energy input (no moving wall); 0 = no check", 0.05, low=0.0),
     }),
     "contact": Table({
         "normal": Key("choice", doc="normal contact law", default="linear", choices=("linear", "none")),
