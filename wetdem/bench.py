@@ -46,26 +46,74 @@ def bench_scene(n, start=None, liquid="none"):
     }
     if start is not None:
         scene["particles"] = {"start": os.path.abspath(start)}
+        with np.load(start) as packed:            # the packing's own box (a tiled packing is wider)
+            scene["geometry"].update(lower=packed["box_lower"].tolist(), upper=packed["box_upper"].tolist())
     scene["liquid"] = dict(LIQUID[liquid])
     return scene
 
 
+TILE_BASE = 80_000   # packings larger than this are tiled copies of the settled 80 000 packing
+
+
 def settled_packing(n, cache):
-    """Path of a settled packing of N particles (made once: 0.25 s of settling under gravity)."""
+    """Path of a settled packing of N particles: made once (0.25 s of settling under gravity), or for
+    N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing along the periodic x and y."""
     from .io.state_file import save_state
     from .simulation import Simulation
     os.makedirs(cache, exist_ok=True)
     path = os.path.join(cache, f"packing-{n}.npz")
-    if not os.path.exists(path):
-        sim = Simulation(bench_scene(n), threads=2)
-        sim.advance(int(round(0.25 / sim.dt)))
-        save_state(path, sim)
-        geo = sim.scene["geometry"]
-        state = dict(np.load(path))
-        state.update(box_lower=np.array(geo["lower"]), box_upper=np.array(geo["upper"]),
-                     periodic=np.array(geo["periodic"]))
-        np.savez(path, **state)
+    if os.path.exists(path):
+        return path
+    if n > TILE_BASE:
+        k = math.isqrt(n // TILE_BASE)
+        if k * k * TILE_BASE != n:
+            raise ValueError(f"--sizes: {n} is above {TILE_BASE} but not {TILE_BASE} k^2 (the tiled sizes: "
+                             f"{', '.join(str(TILE_BASE * m * m) for m in range(2, 5))})")
+        tile_packing(settled_packing(TILE_BASE, cache), path, k)
+        return path
+    sim = Simulation(bench_scene(n), threads=2)
+    sim.advance(int(round(0.25 / sim.dt)))
+    save_state(path, sim)
+    geo = sim.scene["geometry"]
+    state = dict(np.load(path))
+    state.update(box_lower=np.array(geo["lower"]), box_upper=np.array(geo["upper"]),
+                 periodic=np.array(geo["periodic"]))
+    np.savez(path, **state)
     return path
+
+
+def tile_packing(source, path, k):
+    """Write to ``path`` the packing ``source`` repeated k × k times along x and y (both periodic), with
+    its contact history and saved forces: copy t = (t_x, t_y) of particle i is i + t m; a pair (i, j) whose
+    partner lies in the image shifted by s box lengths joins copy t of i with copy t − s of j (mod k)."""
+    with np.load(source) as packed:
+        state = {name: packed[name] for name in packed.files}
+    if not (state["periodic"][0] and state["periodic"][1]):
+        raise ValueError(f"{source}: only a packing periodic along x and y can be tiled")
+    m = len(state["radii"])
+    lower, upper = state["box_lower"], state["box_upper"]
+    length = upper - lower
+    pairs = state["pairs"]
+    d = state["positions"][pairs[:, 1], :2] - state["positions"][pairs[:, 0], :2]
+    image = np.rint(d / length[:2]).astype(np.int64)       # partner's image offset in box lengths
+    per_particle = [name for name, arr in state.items()
+                    if arr.ndim and len(arr) == m and name != "positions" and not name.startswith("pair")]
+    per_pair = [name for name in state if name.startswith("pair_") and name != "pair_image"]  # images change
+    out = {name: [] for name in ["positions", "pairs"] + per_particle + per_pair}
+    for tx in range(k):
+        for ty in range(k):
+            t = tx * k + ty
+            out["positions"].append(state["positions"] + np.array([tx * length[0], ty * length[1], 0.0]))
+            jx, jy = (tx - image[:, 0]) % k, (ty - image[:, 1]) % k
+            out["pairs"].append(np.stack([pairs[:, 0] + t * m, pairs[:, 1] + (jx * k + jy) * m], axis=1))
+            for name in per_particle + per_pair:
+                out[name].append(state[name])
+    tiled = {name: np.concatenate(parts) for name, parts in out.items()}
+    tiled.update({name: arr for name, arr in state.items() if name not in tiled and name != "pair_image"})
+    upper = upper.copy()
+    upper[:2] = lower[:2] + k * length[:2]
+    tiled["box_upper"] = upper
+    np.savez(path, **tiled)
 
 
 def _memory_bytes(sim):

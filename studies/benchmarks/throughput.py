@@ -1,0 +1,172 @@
+"""Throughput of wetdem against LIGGGHTS and YADE, and the tables of docs/performance.md made from it.
+
+    PYTHONPATH=. python studies/benchmarks/throughput.py run --tag 2026-12-13b      # measure (about 30 min)
+    PYTHONPATH=. python studies/benchmarks/throughput.py memory --tag 2026-12-13b   # peak memory, 1.28 M
+    PYTHONPATH=. python studies/benchmarks/throughput.py table --tag 2026-12-13b    # rewrite the docs tables
+
+``run`` measures every (N, threads) case once per repeat, A B A B (wetdem dry, fixed-volume bridges,
+migration, then the peers on the very same packing file), and appends one JSON row per run to
+``throughput.jsonl``. Packings above 80 000 particles are tiled copies of the settled 80 000 packing
+(``wetdem.bench.settled_packing``). ``table`` takes the medians of the rows of one tag and replaces the
+text between ``<!-- throughput:NAME -->`` and ``<!-- /throughput:NAME -->`` in docs/performance.md.
+"""
+import argparse
+import json
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+ROWS = os.path.join(HERE, "throughput.jsonl")
+DOC = os.path.join(ROOT, "docs", "performance.md")
+WETDEM_PARTICLE_STEPS = 4e7     # timed particle-steps per wetdem and LIGGGHTS run
+YADE_PARTICLE_STEPS = 1e7       # YADE is about 6-9x slower: fewer steps keep its runs near 15 s
+
+
+def _append(row):
+    with open(ROWS, "a") as fh:
+        fh.write(json.dumps(row) + "\n")
+    print(json.dumps(row), flush=True)
+
+
+def _wetdem_run(n, threads, steps, packing, liquid):
+    """One wetdem run in a fresh process (so the thread pool and caches start alike for every case)."""
+    code = ("import json, sys; from wetdem.bench import measure; "
+            "print(json.dumps(measure(int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], sys.argv[5])))")
+    out = subprocess.run([sys.executable, "-c", code, str(n), str(threads), str(steps), packing, liquid],
+                         capture_output=True, text=True, cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+    if out.returncode:
+        raise RuntimeError(out.stderr[-2000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def run(args):
+    from wetdem.bench import _peer, settled_packing
+    sizes = [int(s) for s in args.sizes.split(",")]
+    threads = [int(t) for t in args.threads.split(",")]
+    liquids = [m for m in args.liquid.split(",") if m]
+    peers = [p for p in args.peers.split(",") if p]
+    packings = {n: settled_packing(n, args.cache) for n in sizes}
+    for rep in range(args.repeats):
+        for n in sizes:
+            for th in threads:
+                for liquid in liquids:
+                    steps = max(100, int(WETDEM_PARTICLE_STEPS / n))
+                    row = _wetdem_run(n, th, steps, packings[n], liquid)
+                    _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
+                for peer in peers:
+                    budget = YADE_PARTICLE_STEPS if peer == "yade" else WETDEM_PARTICLE_STEPS
+                    row = _peer(peer, packings[n], max(50, int(budget / n)), th)
+                    _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
+
+
+def memory(args):
+    """Peak resident memory of a 1.28 M-particle dry and wet run, in a fresh process each."""
+    from wetdem.bench import settled_packing
+    n = 1_280_000
+    packing = settled_packing(n, args.cache)
+    code = ("import json, resource, sys, numba; from wetdem.bench import bench_scene, _memory_bytes; "
+            "from wetdem.simulation import Simulation; numba.set_num_threads(2); "
+            "sim = Simulation(bench_scene(int(sys.argv[1]), start=sys.argv[2], liquid=sys.argv[3]), threads=2); "
+            "sim.advance(20); "
+            "print(json.dumps(dict(arrays=_memory_bytes(sim), peak_rss=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)))")
+    for liquid in ("none", "fixed"):
+        out = subprocess.run([sys.executable, "-c", code, str(n), packing, liquid], capture_output=True, text=True,
+                             cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+        if out.returncode:
+            raise RuntimeError(out.stderr[-2000:])
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        _append(dict(code="wetdem-memory", liquid=liquid, n=n, threads=2, tag=args.tag,
+                     bytes_per_particle=res["arrays"] / n, peak_rss_bytes=res["peak_rss"],
+                     peak_rss_per_particle=res["peak_rss"] / n))
+
+
+def _medians(tag):
+    groups = {}
+    with open(ROWS) as fh:
+        for line in fh:
+            r = json.loads(line)
+            if r.get("tag") == tag and "particle_steps_per_s" in r:
+                groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r["particle_steps_per_s"])
+    return {k: (statistics.median(v), len(v)) for k, v in groups.items()}
+
+
+def _m(value):
+    return f"{value / 1e6:.2f} M"
+
+
+def tables(tag):
+    """The markdown tables of one tag: peers, wet against dry, threads and N scaling, memory."""
+    med = _medians(tag)
+    sizes = sorted({n for (_, n, _) in med})
+    threads = sorted({t for (_, _, t) in med})
+    get = lambda code, n, t: med.get((code, n, t), (None, 0))[0]
+    peers = [p for p in ("liggghts", "yade") if any(k[0] == p for k in med)]
+    head = "| N | threads | wetdem | " + " | ".join(peers) + " | " + " | ".join(f"wetdem/{p}" for p in peers) + " |"
+    out = {"peers": [head, "|" + "---|" * (3 + 2 * len(peers))]}
+    for n in sizes:
+        for t in threads:
+            w = get("wetdem", n, t)
+            cells = [_m(get(p, n, t)) if get(p, n, t) else "–" for p in peers]
+            ratios = [f"{w / get(p, n, t):.2f}" if w and get(p, n, t) else "–" for p in peers]
+            out["peers"].append(f"| {n} | {t} | {_m(w) if w else '–'} | " + " | ".join(cells) + " | "
+                                + " | ".join(ratios) + " |")
+    out["wet"] = ["| N | threads | dry | fixed | migration | fixed/dry | migration/dry |", "|---|---|---|---|---|---|---|"]
+    for n in sizes:
+        for t in threads:
+            d, f, m = get("wetdem", n, t), get("wetdem-fixed", n, t), get("wetdem-migration", n, t)
+            if d and f and m:
+                out["wet"].append(f"| {n} | {t} | {_m(d)} | {_m(f)} | {_m(m)} | {f / d:.2f} | {m / d:.2f} |")
+    out["scaling"] = ["| N | µs/particle-step, 1 thread | 2 threads | 2 threads / 1 thread (dry) | fixed | migration |",
+                      "|---|---|---|---|---|---|"]
+    for n in sizes:
+        one, two = get("wetdem", n, 1), get("wetdem", n, 2)
+        if one and two:
+            wet = [f"{get(c, n, 2) / get(c, n, 1):.2f}" if get(c, n, 1) and get(c, n, 2) else "–"
+                   for c in ("wetdem-fixed", "wetdem-migration")]
+            out["scaling"].append(f"| {n} | {1e6 / one:.3f} | {1e6 / two:.3f} | {two / one:.2f} | {wet[0]} | {wet[1]} |")
+    rows = []
+    with open(ROWS) as fh:
+        rows = [json.loads(line) for line in fh]
+    mem = [r for r in rows if r.get("tag") == tag and r["code"] == "wetdem-memory"]
+    out["memory"] = ["| run | N | arrays, bytes/particle | peak resident memory | per particle | 10⁶ particles |",
+                     "|---|---|---|---|---|---|"]
+    for r in mem:
+        out["memory"].append(f"| {'dry' if r['liquid'] == 'none' else 'fixed-volume bridges'} | {r['n']} | "
+                             f"{r['bytes_per_particle']:.0f} | {r['peak_rss_bytes'] / 2**30:.2f} GiB | "
+                             f"{r['peak_rss_per_particle']:.0f} B | {r['peak_rss_per_particle'] * 1e6 / 2**30:.2f} GiB |")
+    return {name: "\n".join(lines) for name, lines in out.items()}
+
+
+def table(args):
+    text = open(DOC).read()
+    for name, body in tables(args.tag).items():
+        pattern = re.compile(rf"(<!-- throughput:{name} -->\n).*?(\n<!-- /throughput:{name} -->)", re.S)
+        if not pattern.search(text):
+            print(f"docs/performance.md has no <!-- throughput:{name} --> block; table:\n{body}\n")
+            continue
+        text = pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
+    with open(DOC, "w") as fh:
+        fh.write(text)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("what", choices=("run", "memory", "table"))
+    ap.add_argument("--tag", required=True, help="label of this session's rows (e.g. the date)")
+    ap.add_argument("--sizes", default="5000,20000,80000,320000")
+    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--liquid", default="none,fixed,migration")
+    ap.add_argument("--peers", default="liggghts,yade")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--cache", default=os.path.join(HERE, "out"))
+    args = ap.parse_args()
+    {"run": run, "memory": memory, "table": table}[args.what](args)
+
+
+if __name__ == "__main__":
+    main()
