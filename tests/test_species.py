@@ -58,3 +58,22 @@ def test_cli_settle_writes_a_reusable_state(tmp_path):
     np.testing.assert_array_equal(again.particles.positions, settled["positions"])
     # the wetted start forms a bridge on every contact that already touches
     assert again.n_bridges() >= again.n_contacts() > 0
+
+
+def test_stiff_wall_material_sets_the_time_step():
+    """dt = t_c/k takes the shortest contact time, particle-wall contacts included: a wall of 10^4 times
+    the grains' stiffness gives t_c = pi / sqrt(k_pw/m - (γ_pw/2m)^2) with the mean pair material and m_ij = m."""
+    grains = {"name": "grains", "stiffness_normal": 110.0, "damping_normal": 0.002, "density": 2000.0}
+    steel = {"name": "steel", "stiffness_normal": 1.1e6, "damping_normal": 0.002, "density": 7800.0}
+    scene = {"simulation": {"gravity": [0, 0, -9.81], "progress": False, "threads": 1, "steps_per_contact": 50},
+             "species": [grains, steel],
+             "geometry": {"kind": "box", "lower": [0, 0, 0], "upper": [0.01, 0.01, 0.01], "wall_species": "steel"},
+             "particles": {"positions": [[0.005, 0.005, R]], "radii": [R], "species": "grains"}}
+    sim = wetdem.Simulation(scene)
+    m = 2000.0 * 4 / 3 * math.pi * R ** 3
+    k, g = 0.5 * (110.0 + 1.1e6), 0.002
+    t_wall = math.pi / math.sqrt(k / m - (g / (2 * m)) ** 2)
+    assert sim.contact_time == pytest.approx(t_wall, rel=1e-12)
+    assert sim.dt == pytest.approx(t_wall / 50, rel=1e-12)
+    sim.run(2000 * sim.dt)          # resting on the stiff floor: stable
+    assert abs(sim.particles.positions[0, 2] - R) < 1e-3 * R

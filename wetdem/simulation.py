@@ -200,7 +200,9 @@ class Simulation:
         self.cell_angular_velocity = split_bottom.angular_velocity(geo) if geo["kind"] == "split-bottom" else 0.0
         self.shift = None if self.periodic is None else self.periodic.shift
         self.rot = None if self.periodic is None else self.periodic.rotation
-        self.contact_time = shortest_contact_time(self.tables, spc, mass)  # of the material, also for normal = none
+        wall_species = [species_index[w["species"]] for w in self.wall_list]
+        # of the material (also for normal = none), particle pairs and particle-wall contacts
+        self.contact_time = shortest_contact_time(self.tables, spc, mass, wall_species)
         dt = sim_t["dt"]
         self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
         if self.dt > self.contact_time / 5.0:
@@ -320,7 +322,7 @@ class Simulation:
         n_pairs = self.NL.start[-1]
         touching = self.NL.touch[:n_pairs] == 1
         self.NL.event[:n_pairs][touching] = FORM
-        event_pass(self.P.radius, self.NL, self.liquid)
+        event_pass(self.P.radius, self.NL, self.liquid, True)
 
     def _grow(self, needed):
         capacity = int(needed * 1.3) + 64

@@ -32,17 +32,19 @@ def restitution(kn, gn, reduced_mass):
     return math.exp(-gn / (2.0 * reduced_mass) * contact_time(kn, gn, reduced_mass))
 
 
-def shortest_contact_time(tables, species_of_particles, masses):
-    """The shortest t_c over the species pairs that occur, with the lightest particle of each species."""
+def shortest_contact_time(tables, species_of_particles, masses, wall_species=()):
+    """The shortest t_c over the species pairs that occur, with the lightest particle of each species:
+    particle pairs (m_ij = m_a m_b/(m_a + m_b)) and, for each wall species, particle-wall contacts (the wall
+    of infinite mass: m_ij = m_a), so that a stiff wall material also limits the time step."""
     present = np.unique(species_of_particles)
     lightest = {s: masses[species_of_particles == s].min() for s in present}
+    pairs = [(a, b, lightest[a] * lightest[b] / (lightest[a] + lightest[b])) for a in present for b in present]
+    pairs += [(a, w, lightest[a]) for a in present for w in sorted(set(wall_species))]
     best = math.inf
-    for a in present:
-        for b in present:
-            m_ij = lightest[a] * lightest[b] / (lightest[a] + lightest[b])
-            tc = contact_time(tables.kn[a, b], tables.gn[a, b], m_ij)
-            if not math.isfinite(tc):
-                raise SceneError("material.damping_normal", "overdamped: γ_n ≥ 2 sqrt(k_n m_ij), no collision "
-                                 "time exists", tables.gn[a, b])
-            best = min(best, tc)
+    for a, b, m_ij in pairs:
+        tc = contact_time(tables.kn[a, b], tables.gn[a, b], m_ij)
+        if not math.isfinite(tc):
+            raise SceneError("material.damping_normal", "overdamped: γ_n ≥ 2 sqrt(k_n m_ij), no collision "
+                             "time exists", tables.gn[a, b])
+        best = min(best, tc)
     return best
