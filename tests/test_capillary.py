@@ -282,6 +282,35 @@ def test_registries():
 
 
 @pytest.mark.parametrize("model", MODELS)
+def test_engine_bridge_force_agrees_with_the_law(model):
+    """The engine's shortcut for touching bridges (C R where the overlap rule makes the force independent
+    of V) gives the law's value for every dialect, overlap rule, volume and gap, walls included."""
+    from wetdem.engine import _bridge_force, _law
+    from wetdem.liquid import CONTACT_COEFF, CONVENTION, GAMMA as L_GAMMA, MODEL, N_LINT, N_LPAR, OVERLAP, \
+        SOULIE_EFFECTIVE, THETA
+    th = math.radians(15.0)
+    shortcut = 0
+    for d in DIALECTS:
+        dl = dialects.get_dialect(d)
+        for overlap in range(3):
+            lpar, lint = np.zeros(N_LPAR), np.zeros(N_LINT, np.int64)
+            lint[MODEL], lint[OVERLAP], lint[CONVENTION] = cap.MODEL_IDS[model], overlap, dl.radius_convention_id
+            lint[SOULIE_EFFECTIVE] = int(dl.soulie_effective_radius)
+            lpar[L_GAMMA], lpar[THETA] = GAMMA, th
+            lpar[CONTACT_COEFF] = cap.contact_force_coefficient(lint[MODEL], overlap, GAMMA, th)
+            shortcut += lpar[CONTACT_COEFF] > 0
+            law = _law(lpar, lint)
+            for ra, rb in ((1.3e-3, 0.9e-3), (1.1e-3, math.inf)):
+                R = cap.effective_radius(ra, rb, dl.radius_convention_id)
+                a, b = (R, R) if dl.soulie_effective_radius else (ra, rb)
+                for V in (1e-12, 3e-11, 2e-10):
+                    for s in (-2e-5, -1e-9, 0.0, 3e-6):
+                        expected = cap.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
+                        assert _bridge_force(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
+    assert shortcut > 0 or model not in ("willett-analytic", "lambert")
+
+
+@pytest.mark.parametrize("model", MODELS)
 def test_kernels_agree_with_public_function(model):
     mid = cap.MODEL_IDS[model]
     V, ra, rb, thd = 3e-11, 1.3e-3, 0.9e-3, 15.0

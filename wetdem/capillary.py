@@ -44,7 +44,8 @@ __all__ = [
     "RADIUS_HARMONIC", "RADIUS_HARMONIC_WALL_R", "RADIUS_GEOMETRIC",
     "OVERLAP_HOLD_LAW", "OVERLAP_CONSTANT", "OVERLAP_NONE",
     "model_id", "rupture_id", "radius_convention_id", "overlap_mode_id",
-    "effective_radius", "bridge_force", "capillary_force", "rupture_gap", "rupture_gap_capped",
+    "effective_radius", "bridge_force", "capillary_force", "contact_force_coefficient", "rupture_gap",
+    "rupture_gap_capped",
     "willett_numeric", "willett_numeric_coefficients", "willett_analytic", "rabinovich", "lambert",
     "weigert", "soulie",
     "force", "rupture_distance", "validity_warnings",
@@ -380,6 +381,21 @@ def capillary_force(model_id, overlap_mode, gap, volume, r_eff, r1, r2, surface_
             return _TWO_PI * r_eff * surface_tension * math.cos(contact_angle_rad)
         return 0.0
     return bridge_force(model_id, gap, volume, r_eff, r1, r2, surface_tension, contact_angle_rad)
+
+
+def contact_force_coefficient(model_id, overlap_mode, surface_tension, contact_angle_rad):
+    """C such that the force of an overlapping pair is C R (R the effective radius) whatever V, or 0 where
+    no such constant exists: the ``constant`` rule, 2 pi R gamma cos(theta), and the ``hold-law`` rule for
+    the laws whose value at s = 0 is that same 2 pi R gamma cos(theta) (willett-analytic, eq. 12 at S+ = 0;
+    lambert, eq. 65 at H = 0). The engine then evaluates a touching bridge as one product."""
+    full = _TWO_PI * surface_tension * math.cos(contact_angle_rad)
+    if model_id == MODEL_NONE:
+        return 0.0
+    if overlap_mode == OVERLAP_CONSTANT:
+        return full
+    if overlap_mode == OVERLAP_HOLD_LAW and model_id in (MODEL_WILLETT_ANALYTIC, MODEL_LAMBERT):
+        return full
+    return 0.0
 
 
 # ----------------------------------------------------------------------------------------------

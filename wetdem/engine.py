@@ -16,8 +16,8 @@ from .capillary import capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
-from .liquid import (BREAK, CAP_RATIO, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE, SOULIE_EFFECTIVE, THETA,
-                     event_pass, flag_event)
+from .liquid import (BREAK, CAP_RATIO, CONTACT_COEFF, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE,
+                     SOULIE_EFFECTIVE, THETA, event_pass, flag_event)
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
@@ -38,17 +38,21 @@ LOST_CONTACT = 2
 @njit(cache=True, inline="always")
 def _law(lpar, lint):
     """The capillary switches as a tuple of scalars (loop invariants for the force loops):
-    (model, overlap rule, radius convention, soulié effective radius, rupture criterion, γ, θ, cap)."""
+    (model, overlap rule, radius convention, soulié effective radius, rupture criterion, γ, θ, cap,
+    C: the force per effective radius of a touching bridge where that is constant, else 0)."""
     return (lint[MODEL], lint[OVERLAP], lint[CONVENTION], lint[SOULIE_EFFECTIVE], lint[RUPTURE], lpar[GAMMA],
-            lpar[THETA], lpar[CAP_RATIO])
+            lpar[THETA], lpar[CAP_RATIO], lpar[CONTACT_COEFF])
 
 
 @njit(cache=True, inline="always")
 def _bridge_force(ri, rj, gap, volume, law):
     """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
-    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary)."""
-    model, overlap, convention, soulie_effective, _, gamma, theta, _ = law
+    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary); an overlapping
+    pair whose force is C R (``capillary.contact_force_coefficient``) costs one product."""
+    model, overlap, convention, soulie_effective, _, gamma, theta, _, contact = law
     r_eff = effective_radius(ri, rj, convention)
+    if gap < 0.0 and contact > 0.0:
+        return contact * r_eff
     r1, r2 = ri, rj
     if soulie_effective:
         r1, r2 = r_eff, r_eff
@@ -58,7 +62,7 @@ def _bridge_force(ri, rj, gap, volume, law):
 @njit(cache=True, inline="always")
 def _rupture_gap(ri, rj, volume, law):
     """Rupture distance s_c(V_b) [m] of the dialect's criterion (with its cap)."""
-    _, _, convention, _, criterion, _, theta, cap = law
+    _, _, convention, _, criterion, _, theta, cap, _ = law
     r_eff = effective_radius(ri, rj, convention)
     return rupture_gap_capped(criterion, volume, theta, r_eff, ri, rj, cap)
 
@@ -72,7 +76,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
     tuple, which would cost an atomic operation per access."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
     if lpar is not None:
         law = _law(lpar, lint)
     events = 0
@@ -87,6 +91,28 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
 def _turn(c, s, x, y):
     """(x, y) rotated about the z axis by the angle with cosine c and sine s."""
     return c * x - s * y, s * x + c * y
+
+
+@njit(cache=True)
+def _stretched_bridge(i, j, k, d0, d1, d2, dist2, ri, rj, volume, law, f, cr, sr, turned):
+    """A bridge between separated particles (centre offset d = x_i − x_j'): True when its gap has reached
+    the rupture distance s_c(V), else its attraction goes into f[i] and (turned back) f[j]. Kept out of
+    line: few pairs are stretched bridges, and the pair loop stays small without this code."""
+    dist = math.sqrt(dist2)
+    gap = dist - ri - rj
+    if gap >= _rupture_gap(ri, rj, volume, law):
+        return True
+    fc = _bridge_force(ri, rj, gap, volume, law) / dist
+    f[i, 0] -= fc * d0
+    f[i, 1] -= fc * d1
+    f[i, 2] -= fc * d2
+    g0, g1 = fc * d0, fc * d1
+    if turned:
+        g0, g1 = _turn(cr, -sr, g0, g1)
+    f[j, 0] += g0
+    f[j, 1] += g1
+    f[j, 2] += fc * d2
+    return False
 
 
 @njit(cache=True, inline="always")
@@ -129,27 +155,11 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
                     xi[k, 0] = 0.0
                     xi[k, 1] = 0.0
                     xi[k, 2] = 0.0
-            if bridge is not None:
-                volume = bridge[k]
-                if volume > 0.0 and event[k] != BREAK:
-                    dist = math.sqrt(dist2)
-                    gap = dist - rsum
-                    rj = radius[j]
-                    if gap >= _rupture_gap(ri, rj, volume, law):
-                        event[k] = BREAK
-                        flag_event(found, chunk, flagged + events, i, k)
-                        events += 1
-                    else:
-                        fc = _bridge_force(ri, rj, gap, volume, law) / dist
-                        f[i, 0] -= fc * d0
-                        f[i, 1] -= fc * d1
-                        f[i, 2] -= fc * d2
-                        g0, g1 = fc * d0, fc * d1
-                        if turned:
-                            g0, g1 = _turn(cr, -sr, g0, g1)
-                        f[j, 0] += g0
-                        f[j, 1] += g1
-                        f[j, 2] += fc * d2
+            if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
+                if _stretched_bridge(i, j, k, d0, d1, d2, dist2, ri, radius[j], bridge[k], law, f, cr, sr, turned):
+                    event[k] = BREAK
+                    flag_event(found, chunk, flagged + events, i, k)
+                    events += 1
             continue
         dist = math.sqrt(dist2)
         inv = 1.0 / dist

@@ -99,7 +99,7 @@ def _pair_sums(pos, radius, inv_mass, species, start, partner, image, xi, kn, kt
     bridges [J], and the largest δ / min(r_i, r_j) of the free-free pairs and of the pairs with a fixed
     particle. Overlaps come from the centres, not from the touch flags: the force pass sets those, and they
     lag behind when a start state's centres were moved."""
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
     if lpar is not None:
         law = _law(lpar, lint)
     friction = xi.shape[0] > 0
@@ -138,7 +138,7 @@ def _pair_sums(pos, radius, inv_mass, species, start, partner, image, xi, kn, kt
 def _wall_sums(pos, radius, species, walls, kn, kt, friction, wall_bridge, lpar, lint):
     """Σ ½ k_n δ² + ½ k_t |ξ|² [J] of the particle-wall contacts and Σ U [J] of the wall bridges, over the
     walls each particle was near at the last neighbour build (the only ones the force pass looks at)."""
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
     if lpar is not None:
         law = _law(lpar, lint)
     wet = wall_bridge is not None and wall_bridge.shape[1] > 0

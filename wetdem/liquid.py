@@ -53,8 +53,8 @@ Liquid = namedtuple("Liquid", [
 ])
 
 # lpar
-GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR = range(9)
-N_LPAR = 9
+GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF = range(10)
+N_LPAR = 10
 # lint
 MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE = range(9)
 N_LINT = 9
@@ -108,6 +108,8 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     lint[ORDER] = ORDER_IDS[sw["formation_order"]]
     lint[RUPTURE_RULE] = RUPTURE_RULE_IDS[sw["rupture_rule"]]
     lint[SOULIE_EFFECTIVE] = int(dialect.soulie_effective_radius)
+    # force per effective radius of a touching bridge where it depends on R alone [N/m] (0: evaluate the law)
+    lpar[CONTACT_COEFF] = capillary.contact_force_coefficient(lint[MODEL], lint[OVERLAP], lpar[GAMMA], lpar[THETA])
     n = len(radii)
     film = np.zeros(n)
     if lint[MODE] == MIGRATION:

@@ -21,14 +21,14 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-ROWS = os.path.join(HERE, "throughput.jsonl")
+ROWS_PATH = [os.path.join(HERE, "throughput.jsonl")]     # --rows replaces it
 DOC = os.path.join(ROOT, "docs", "performance.md")
 WETDEM_PARTICLE_STEPS = 4e7     # timed particle-steps per wetdem and LIGGGHTS run
 YADE_PARTICLE_STEPS = 1e7       # YADE is about 6-9x slower: fewer steps keep its runs near 15 s
 
 
 def _append(row):
-    with open(ROWS, "a") as fh:
+    with open(ROWS_PATH[0], "a") as fh:
         fh.write(json.dumps(row) + "\n")
     print(json.dumps(row), flush=True)
 
@@ -87,7 +87,7 @@ def memory(args):
 
 def _medians(tag):
     groups = {}
-    with open(ROWS) as fh:
+    with open(ROWS_PATH[0]) as fh:
         for line in fh:
             r = json.loads(line)
             if r.get("tag") == tag and "particle_steps_per_s" in r:
@@ -129,8 +129,7 @@ def tables(tag):
             wet = [f"{get(c, n, 2) / get(c, n, 1):.2f}" if get(c, n, 1) and get(c, n, 2) else "–"
                    for c in ("wetdem-fixed", "wetdem-migration")]
             out["scaling"].append(f"| {n} | {1e6 / one:.3f} | {1e6 / two:.3f} | {two / one:.2f} | {wet[0]} | {wet[1]} |")
-    rows = []
-    with open(ROWS) as fh:
+    with open(ROWS_PATH[0]) as fh:
         rows = [json.loads(line) for line in fh]
     mem = [r for r in rows if r.get("tag") == tag and r["code"] == "wetdem-memory"]
     out["memory"] = ["| run | N | arrays, bytes/particle | peak resident memory | per particle | 10⁶ particles |",
@@ -164,7 +163,9 @@ def main():
     ap.add_argument("--peers", default="liggghts,yade")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--cache", default=os.path.join(HERE, "out"))
+    ap.add_argument("--rows", default=ROWS_PATH[0], help="JSON-lines file of the measured rows")
     args = ap.parse_args()
+    ROWS_PATH[0] = args.rows
     {"run": run, "memory": memory, "table": table}[args.what](args)
 
 
