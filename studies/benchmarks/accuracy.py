@@ -1,34 +1,53 @@
 """Accuracy against cost: time step, Verlet skin and coarse-graining width; and the stable time step.
 
-    python studies/benchmarks/accuracy.py restitution      # e against the analytic value, dt = t_c/10 … t_c/100
-    python studies/benchmarks/accuracy.py shear --start S   # mini shear cell: ω/Ω, R_c against a t_c/100 reference
+    python studies/benchmarks/accuracy.py restitution      # e against the analytic value, dt = t_c/10 … t_c/200
+    python studies/benchmarks/accuracy.py shear --start S   # mini shear cell at t_c/10 … t_c/100 against t_c/100,
+                                                            # 3 realisations at t_c/50 and t_c/100 (noise floor),
+                                                            # and the cg-width rows from the t_c/50 ones
+    python studies/benchmarks/accuracy.py cgwidth --start S # the coarse-graining kernels alone (3 runs at t_c/50)
     python studies/benchmarks/accuracy.py skin --start S    # mini shear cell: run time and builds per skin
     python studies/benchmarks/accuracy.py stability         # largest stable dt of a settled packing vs the bound
+    python studies/benchmarks/accuracy.py pareto            # the figures, from the rows
 
 Each writes its rows to studies/benchmarks/accuracy.jsonl (one JSON object a line, with the date) and prints
-them; ``pareto`` draws error against run time from those rows (matplotlib). S is a settled state of
-models/split-bottom-mini.toml (its run's settled.npz).
+them; ``pareto`` draws docs/figures/accuracy-pareto.png and docs/figures/cg-width.png from those rows
+(matplotlib; the shear rows of the current geometry only, ``geometry`` = GEOMETRY). S is a settled state of
+models/split-bottom-mini.toml (its run's settled.npz). A further realisation is the same run from S with
+every free centre moved by 10⁻¹² m: its difference from the first is chaos, not dt, and is the floor below
+which differences between time steps mean nothing.
 """
 import argparse
+import itertools
 import json
 import math
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 import wetdem
-from wetdem.analysis import fit_band
-from wetdem.fields import FieldRecorder
+from wetdem.fields import FieldGrid, FieldRecorder
+from wetdem.io.state_file import load_state, write_npz
 from wetdem.species import contact_time, restitution
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MINI = os.path.join(HERE, "..", "..", "models", "split-bottom-mini.toml")
 OUT = os.path.join(HERE, "accuracy.jsonl")
+FIELDS_OUT = os.path.join(HERE, "out", "accuracy")   # fields.nc of each shear run (not in git)
 SEED = dict(density=2000.0, stiffness_normal=110.0, stiffness_tangential=12.0, damping_normal=0.002,
             damping_tangential=0.0005, friction=0.5)
 R = 1.1e-3
+GEOMETRY = "split rows"        # rows made on the mini cell with the rough rows along the split (a24ac22)
+PERTURBATION = 1e-12           # m, round-off shift of the free centres for a second realisation
+BULK_FRACTION = 0.2            # bins compared between runs: solid fraction at least this
+KERNELS = (("centre", 0.0), ("gaussian", 0.25), ("gaussian", 0.5), ("gaussian", 1.0), ("gaussian", 2.0),
+           ("lucy", 0.5), ("lucy", 1.0))   # (fields.method, width in mean diameters)
+DEFAULT_KERNEL = ("gaussian", 0.5)         # the scene's default: Gaussian, w = the mean radius
+NARROWEST = ("centre", 0.0)
+BAND_HEIGHTS_D = (0.5, 1.5, 3.5, 5.5, 7.5)   # heights [mean diameters] where cg-width compares R_c and W
+REALISATIONS = {100: 3, 50: 3, 20: 1, 10: 1}   # shear runs per dt = t_c/k (realisations, see start_of)
 
 
 def record(row):
@@ -68,47 +87,194 @@ def restitution_vs_dt():
 
 
 def mini_from(start, overrides):
+    """The mini cell (models/split-bottom-mini.toml) started from the saved state ``start``, one thread,
+    with the scene ``overrides`` (dotted keys)."""
     base = {"particles.start": os.path.abspath(start), "particles.settle": False, "simulation.progress": False,
             "simulation.threads": 1}
     base.update(overrides)
     return wetdem.Simulation(wetdem.load_scene(MINI, base))
 
 
-def shear_profile(sim, duration):
-    """Run ``duration`` s of shear with the default fields over its second half; the surface R_c, W and
-    the ω/Ω field."""
-    rec = FieldRecorder(sim, duration=duration)
-    t0 = time.perf_counter()
-    sim.run(duration, observers=[rec], progress=False)
-    wall = time.perf_counter() - t0
-    rec.finish(sim)
+def perturbed_start(start, seed):
+    """A copy of the saved state ``start`` (in /tmp) with every free centre moved by PERTURBATION × ξ per
+    axis, ξ standard normal from a fixed seed: a round-off difference from which a sheared packing's
+    trajectory diverges chaotically (a second realisation of the same run)."""
+    state = load_state(start)
+    free = state["carrier"] < 0
+    xi = np.random.default_rng(seed).standard_normal((int(free.sum()), 3))
+    state["positions"] = state["positions"].copy()
+    state["positions"][free] += PERTURBATION * xi
+    path = os.path.join(tempfile.gettempdir(), f"wetdem-accuracy-perturbed-{seed}.npz")
+    write_npz(path, state)
+    return path
+
+
+def kernel_recorder(sim, duration, base, method, width_d):
+    """A FieldRecorder on the grid of ``base`` (same bins, edges and window) with another kernel; the
+    width in mean diameters (the default grid's width is the mean radius)."""
+    g = base.grid
+    grid = FieldGrid(g.coordinates, g.ranges, g.bins, method, width_d * 2.0 * g.width, g.bounds)
+    return FieldRecorder(sim, duration=duration, grid=grid)
+
+
+def field_profile(rec):
+    """ω/Ω(r, z), solid fraction φ(r, z), R_c(z) and W(z) of a finished recorder, its z bin centres and
+    its accumulation seconds per snapshot."""
     ds = rec.dataset()
-    ratio = ds["omega_ratio"].squeeze().transpose("r", "z")
-    centre, width = fit_band(ratio, ds["r"].values, ds["z"].values)
-    return ratio.values, centre, width, ds["z"].values, wall
+    return dict(ratio=ds["omega_ratio"].squeeze().transpose("r", "z").values,
+                phi=ds["solid_fraction"].squeeze().transpose("r", "z").values,
+                centre=ds["band_centre"].squeeze().values, width=ds["band_width"].squeeze().values,
+                z=ds["z"].values, snapshots=rec.acc.n_snapshots, cost=rec.elapsed / max(rec.acc.n_snapshots, 1))
 
 
-def shear_vs_dt(start, duration, per_contacts=(100, 20, 50)):
-    """The mini cell sheared from the same settled state at dt = t_c/k: RMS of ω/Ω(r, z) and the surface
-    R_c against the finest run (k = 100), and the run time."""
-    results = {}
-    for k in per_contacts:
-        sim = mini_from(start, {"simulation.steps_per_contact": float(k)})
-        ratio, centre, width, z, wall = shear_profile(sim, duration)
-        results[k] = (ratio, centre, width, z, wall, sim.step_count, len(sim.particles))
-    ref_ratio, ref_centre = results[max(per_contacts)][0], results[max(per_contacts)][1]
-    for k in sorted(results):
-        ratio, centre, width, z, wall, steps, n = results[k]
-        both = np.isfinite(ratio) & np.isfinite(ref_ratio)
-        rms = float(np.sqrt(np.mean((ratio[both] - ref_ratio[both]) ** 2)))
-        fitted = np.isfinite(centre) & np.isfinite(ref_centre)
-        top = int(np.nonzero(fitted)[0].max()) if fitted.any() else None
-        record(dict(study="shear-dt", steps_per_contact=k, duration=duration, particles=n, steps=steps, wall_s=wall,
-                    omega_ratio_rms_vs_finest=rms,
-                    surface_centre=None if top is None else float(centre[top]),
-                    surface_centre_finest=None if top is None else float(ref_centre[top]),
-                    centre_rms_vs_finest=float(np.sqrt(np.mean((centre[fitted] - ref_centre[fitted]) ** 2)))
-                    if fitted.any() else None))
+def shear_run(start, per_contact, duration, kernels=(), name=None):
+    """``duration`` s of shear of the mini cell from ``start`` at dt = t_c/per_contact with the default
+    fields (Gaussian, w = mean radius) over the second half, plus one recorder per (method, width in mean
+    diameters) in ``kernels``; with a ``name`` each recorder's fields go to FIELDS_OUT/NAME-METHOD-W.nc.
+    Returns the run time without the extra recorders' accumulation, the steps, the relative drift of the
+    total liquid, the final free centres and a field_profile per kernel."""
+    sim = mini_from(start, {"simulation.steps_per_contact": float(per_contact)})
+    default = FieldRecorder(sim, duration=duration)
+    recorders = {DEFAULT_KERNEL: default}
+    recorders.update({k: kernel_recorder(sim, duration, default, *k) for k in kernels if k != DEFAULT_KERNEL})
+    liquid0 = sim.liquid_balance()["total"]
+    t0 = time.perf_counter()
+    sim.run(duration, observers=list(recorders.values()), progress=False)
+    wall = time.perf_counter() - t0 - sum(r.elapsed for k, r in recorders.items() if k != DEFAULT_KERNEL)
+    for (method, width_d), rec in recorders.items():
+        rec.finish(sim)
+        if name:
+            os.makedirs(FIELDS_OUT, exist_ok=True)
+            rec.write(os.path.join(FIELDS_OUT, f"{name}-{method}-{width_d:g}.nc"))
+    free = sim.particles.carriers < 0
+    return dict(per_contact=per_contact, wall=wall, steps=sim.step_count, particles=len(sim.particles),
+                diameter=2.0 * default.grid.width,
+                liquid_drift=abs(sim.liquid_balance()["total"] - liquid0) / liquid0,
+                positions=sim.particles.positions[free], fields={k: field_profile(r) for k, r in recorders.items()})
+
+
+def start_of(start, realisation):
+    """The start of a realisation: 0 the settled state itself, i > 0 its copy perturbed with seed i."""
+    return start if realisation == 0 else perturbed_start(start, realisation)
+
+
+def bulk(profile):
+    """Bins compared between runs: solid fraction of ``profile`` at least BULK_FRACTION (leaves out the
+    sparse grains above the surface and most wall bins, whose rough-wall grains are not in the fields)."""
+    return profile["phi"] >= BULK_FRACTION
+
+
+def bulk_heights(mask):
+    """Heights compared between runs: at least half of the row's bins in the bulk ``mask``."""
+    return mask.mean(axis=0) >= 0.5
+
+
+def field_difference(a, b, name, mask):
+    """RMS of field ``name`` of profile a minus profile b over ``mask`` (where both are finite)."""
+    both = mask & np.isfinite(a[name]) & np.isfinite(b[name])
+    return float(np.sqrt(np.mean((a[name][both] - b[name][both]) ** 2)))
+
+
+def centre_difference(a, b, heights):
+    """RMS of R_c(z) of profile a minus profile b over the ``heights`` (booleans) fitted in both [m]."""
+    both = heights & np.isfinite(a["centre"]) & np.isfinite(b["centre"])
+    return float(np.sqrt(np.mean((a["centre"][both] - b["centre"][both]) ** 2)))
+
+
+def finite_list(values):
+    """A float array as a JSON list, NaN (no fit) as None."""
+    return [float(v) if np.isfinite(v) else None for v in values]
+
+
+def surface_row(profiles, heights):
+    """Index of the highest of the ``heights`` (booleans) whose erf fit exists in every profile (the
+    surface R_c)."""
+    fitted = heights & np.logical_and.reduce([np.isfinite(p["centre"]) for p in profiles])
+    return int(np.nonzero(fitted)[0].max())
+
+
+def divergence(run, ref):
+    """RMS distance [m] between the final free centres of two runs from (nearly) the same start."""
+    return float(np.sqrt(np.mean(np.sum((run["positions"] - ref["positions"]) ** 2, axis=1))))
+
+
+def warm_up(start):
+    """A few steps with every kernel, so that compiling (or loading from the numba cache) is not timed."""
+    shear_run(start, 50, 0.002, KERNELS)
+
+
+def shear_vs_dt(start, duration, realisations=REALISATIONS):
+    """The mini cell sheared from one settled state at dt = t_c/k, ``realisations[k]`` runs each (the
+    first from the state itself, the others from round-off perturbations of it, ``perturbed_start``); the
+    t_c/50 runs also carry the kernels of KERNELS (``cgwidth_rows``). Per run: ω/Ω(r, z) RMS (bulk bins)
+    and R_c(z) RMS against every other run at the finest k, the surface R_c, run time, liquid drift. Per k
+    with several runs: the same differences between its runs, the noise floor ("shear-dt-floor")."""
+    warm_up(start)
+    runs = {(k, i): shear_run(start_of(start, i), k, duration, KERNELS if k == 50 else (), f"k{k}-r{i}")
+            for k, n in realisations.items() for i in range(n)}
+    profiles = {key: run["fields"][DEFAULT_KERNEL] for key, run in runs.items()}
+    finest = max(realisations)
+    mask = bulk(profiles[(finest, 0)])
+    heights = bulk_heights(mask)
+    top = surface_row(profiles.values(), heights)
+    refs = [key for key in runs if key[0] == finest]
+    for (k, i), run in runs.items():
+        p = profiles[(k, i)]
+        others = [profiles[ref] for ref in refs if ref != (k, i)]
+        record(dict(study="shear-dt", geometry=GEOMETRY, steps_per_contact=k, realisation=i, duration=duration,
+                    particles=run["particles"], steps=run["steps"], wall_s=run["wall"],
+                    liquid_drift=run["liquid_drift"], surface_height=float(p["z"][top]),
+                    surface_centre=float(p["centre"][top]),
+                    omega_ratio_rms_vs_finest=[field_difference(p, q, "ratio", mask) for q in others],
+                    centre_rms_vs_finest=[centre_difference(p, q, heights) for q in others],
+                    position_rms_vs_first=divergence(run, runs[(k, 0)]) if i else None))
+    for k, n in realisations.items():
+        pairs = list(itertools.combinations([profiles[(k, i)] for i in range(n)], 2))
+        if pairs:
+            record(dict(study="shear-dt-floor", geometry=GEOMETRY, steps_per_contact=k, runs=n, duration=duration,
+                        omega_ratio_rms=[field_difference(p, q, "ratio", mask) for p, q in pairs],
+                        centre_rms=[centre_difference(p, q, heights) for p, q in pairs],
+                        surface_centre=[float(profiles[(k, i)]["centre"][top]) for i in range(n)]))
+    cgwidth_rows([runs[(50, i)] for i in range(realisations.get(50, 0))], duration)
+
+
+def cg_width(start, duration, n=REALISATIONS[50]):
+    """The coarse-graining kernels of KERNELS on n realisations of the t_c/50 run (``cgwidth_rows``)."""
+    warm_up(start)
+    cgwidth_rows([shear_run(start_of(start, i), 50, duration, KERNELS, f"k50-r{i}") for i in range(n)], duration)
+
+
+def cgwidth_rows(runs, duration):
+    """Per kernel of KERNELS over realisations of one run (at least two): the accumulation seconds per
+    snapshot; the statistical error, the RMS difference of ω/Ω and φ between each pair of realisations over
+    the bulk bins of the first one's default fields; the bias, R_c and W at the heights BAND_HEIGHTS_D
+    (means over the realisations) and W² − W₀² against the centre binning of the same realisation (mean and
+    standard deviation over the realisations); the surface R_c."""
+    if len(runs) < 2:
+        return
+    mask = bulk(runs[0]["fields"][DEFAULT_KERNEL])
+    diameter = runs[0]["diameter"]
+    z = runs[0]["fields"][NARROWEST]["z"]
+    levels = [int(np.argmin(np.abs(z - h * diameter))) for h in BAND_HEIGHTS_D]
+    top = surface_row([run["fields"][kernel] for run in runs for kernel in KERNELS], bulk_heights(mask))
+    for kernel in KERNELS:
+        ps = [run["fields"][kernel] for run in runs]
+        pairs = list(itertools.combinations(ps, 2))
+        width = np.array([p["width"][levels] for p in ps])
+        excess = width ** 2 - np.array([run["fields"][NARROWEST]["width"][levels] for run in runs]) ** 2
+        record(dict(study="cg-width", geometry=GEOMETRY, method=kernel[0], width_diameters=kernel[1],
+                    width=kernel[1] * diameter, steps_per_contact=runs[0]["per_contact"], duration=duration,
+                    runs=len(runs), snapshots=ps[0]["snapshots"],
+                    seconds_per_snapshot=float(np.mean([p["cost"] for p in ps])),
+                    omega_ratio_rms_pairs=[field_difference(p, q, "ratio", mask) for p, q in pairs],
+                    solid_fraction_rms_pairs=[field_difference(p, q, "phi", mask) for p, q in pairs],
+                    heights=[float(z[k]) for k in levels],
+                    band_centre=finite_list(np.mean([p["centre"][levels] for p in ps], axis=0)),
+                    band_width=finite_list(width.mean(axis=0)),
+                    band_width_std=finite_list(width.std(axis=0, ddof=1)),
+                    width_sq_excess=finite_list(excess.mean(axis=0)),
+                    width_sq_excess_std=finite_list(excess.std(axis=0, ddof=1)),
+                    surface_height=float(z[top]), surface_centre=float(np.mean([p["centre"][top] for p in ps]))))
 
 
 def skin_vs_cost(start, duration, skins=(0.05, 0.1, 0.2, 0.25)):
@@ -160,37 +326,113 @@ def stability():
 
 
 def pareto():
+    """docs/figures/accuracy-pareto.png (error against cost per dt) and docs/figures/cg-width.png (error
+    against coarse-graining width) from the rows of accuracy.jsonl made on the current geometry."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    rows = [json.loads(line) for line in open(OUT)]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    with open(OUT) as fh:
+        rows = [json.loads(line) for line in fh]
+    figures = os.path.join(HERE, "..", "..", "docs", "figures")
+    dt_figure(plt, rows).savefig(os.path.join(figures, "accuracy-pareto.png"), dpi=110)
+    width_figure(plt, [r for r in rows if r["study"] == "cg-width" and r.get("geometry") == GEOMETRY]) \
+        .savefig(os.path.join(figures, "cg-width.png"), dpi=110)
+
+
+def dt_figure(plt, rows):
+    """Restitution error against steps per contact; ω/Ω and R_c(z) RMS against t_c/100 against the run
+    time of the mini cell per dt (mean over the runs and their t_c/100 partners, bars min to max), with the
+    noise floor (the differences between realisations at one dt) as bands."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     rest = [r for r in rows if r["study"] == "restitution"]
-    a.loglog([r["steps_per_collision"] for r in rest], [r["relative_error"] for r in rest], "o-")
+    axes[0].loglog([r["steps_per_collision"] for r in rest], [r["relative_error"] for r in rest], "o-")
     for r in rest:
-        a.annotate(f"t_c/{r['steps_per_contact']}", (r["steps_per_collision"], r["relative_error"]))
-    a.set_xlabel("steps per contact (cost)"), a.set_ylabel("|e − e_exact| / e_exact")
-    shear = [r for r in rows if r["study"] == "shear-dt" and r["steps_per_contact"] != 100]
-    b.loglog([r["wall_s"] for r in shear], [r["omega_ratio_rms_vs_finest"] for r in shear], "s-")
-    for r in shear:
-        b.annotate(f"t_c/{r['steps_per_contact']}", (r["wall_s"], r["omega_ratio_rms_vs_finest"]))
-    b.set_xlabel("run time [s]"), b.set_ylabel("RMS of ω/Ω vs t_c/100")
+        axes[0].annotate(f"t_c/{r['steps_per_contact']}", (r["steps_per_collision"], r["relative_error"]))
+    axes[0].set_xlabel("steps per contact (cost)"), axes[0].set_ylabel("|e − e_exact| / e_exact")
+    current = [r for r in rows if r.get("geometry") == GEOMETRY]
+    shear = [r for r in current if r["study"] == "shear-dt"]
+    finest = max(r["steps_per_contact"] for r in shear)
+    ks = sorted({r["steps_per_contact"] for r in shear} - {finest})
+    floors = [r for r in current if r["study"] == "shear-dt-floor"]
+    for ax, key, floor_key, label, scale in (
+            (axes[1], "omega_ratio_rms_vs_finest", "omega_ratio_rms", "RMS of ω/Ω vs t_c/100", 1.0),
+            (axes[2], "centre_rms_vs_finest", "centre_rms", "RMS of R_c(z) vs t_c/100 [mm]", 1e3)):
+        for n, floor in enumerate(sorted(floors, key=lambda r: r["steps_per_contact"])):
+            values = scale * np.array(floor[floor_key])
+            ax.axhspan(values.min(), values.max(), color=f"C{n + 1}", alpha=0.25,
+                       label=f"noise floor: {floor['runs']} runs at t_c/{floor['steps_per_contact']}")
+        for k in ks:
+            runs = [r for r in shear if r["steps_per_contact"] == k]
+            values = scale * np.array([v for r in runs for v in r[key]])
+            wall = np.mean([r["wall_s"] for r in runs])
+            ax.errorbar(wall, values.mean(), yerr=[[values.mean() - values.min()], [values.max() - values.mean()]],
+                        fmt="s", color="C0", capsize=3)
+            ax.annotate(f" t_c/{k}", (wall, values.mean()))
+        ax.set_xscale("log"), ax.set_xlabel("run time [s] (shared machine)"), ax.set_ylabel(label)
+        ax.set_ylim(bottom=0.0), ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(os.path.join(HERE, "..", "..", "docs", "figures", "accuracy-pareto.png"), dpi=110)
+    return fig
+
+
+def kernel_sigma(row):
+    """Standard deviation of a kernel along one resolved axis [m]: w for the Gaussian, c √(5/56) = 0.598 w
+    for the two-dimensional Lucy of range c = 2w, 0 for centre binning."""
+    return {"centre": 0.0, "gaussian": 1.0, "lucy": 2.0 * math.sqrt(5.0 / 56.0)}[row["method"]] * row["width"]
+
+
+def width_excess_slope(rows):
+    """Least-squares c of W² − W₀² = c σ² over the Gaussian cg-width rows and all their heights."""
+    pts = [(kernel_sigma(r) ** 2, y) for r in rows if r["method"] == "gaussian" for y in r["width_sq_excess"]
+           if y is not None]
+    x, y = np.array(pts).T
+    return float(np.sum(x * y) / np.sum(x * x))
+
+
+def width_figure(plt, rows):
+    """The RMS difference of ω/Ω and φ between realisations against the kernel width; W² − W₀² against σ²
+    at the heights of the rows (W₀ of the centre binning) with the prediction 2σ² of an erf profile
+    smoothed by a Gaussian; the accumulation cost per snapshot against the width."""
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(13, 3.8))
+    for method, marker in (("centre", "o"), ("gaussian", "s-"), ("lucy", "^--")):
+        sel = [r for r in rows if r["method"] == method]
+        w = [r["width_diameters"] for r in sel]
+        a.plot(w, [np.mean(r["omega_ratio_rms_pairs"]) for r in sel], marker, color="C0", label=f"ω/Ω, {method}")
+        a.plot(w, [np.mean(r["solid_fraction_rms_pairs"]) for r in sel], marker, color="C1", label=f"φ, {method}")
+        c.plot(w, [1e3 * r["seconds_per_snapshot"] for r in sel], marker, label=method)
+        for k, z in enumerate(sel[0]["heights"] if sel else ()):
+            pts = [(kernel_sigma(r) ** 2, r["width_sq_excess"][k], r["width_sq_excess_std"][k]) for r in sel
+                   if r["width_sq_excess"][k] is not None]
+            b.errorbar([1e6 * x for x, _, _ in pts], [1e6 * y for _, y, _ in pts], yerr=[1e6 * e for _, _, e in pts],
+                       fmt=marker, color=f"C{k}", capsize=2,
+                       label=f"z = {1e3 * z:.1f} mm" if method == "gaussian" else None)
+    sig2 = np.linspace(0.0, max(kernel_sigma(r) ** 2 for r in rows), 20)
+    b.plot(1e6 * sig2, 2e6 * sig2, "k:", label="2σ² (erf smoothed by a Gaussian in r)")
+    slope = width_excess_slope(rows)
+    b.plot(1e6 * sig2, 1e6 * slope * sig2, "k--", label=f"{slope:.2f} σ² (fit, Gaussian)")
+    a.set_xlabel("kernel width w [mean diameters]"), a.set_ylabel("RMS difference of two realisations")
+    a.set_yscale("log"), a.legend(fontsize=6)
+    b.set_xlabel("kernel variance per axis σ² [mm²]"), b.set_ylabel("W² − W²(centre) [mm²]")
+    b.legend(fontsize=6)
+    c.set_xlabel("kernel width w [mean diameters]"), c.set_ylabel("accumulation per snapshot [ms]")
+    c.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("restitution", "shear", "skin", "stability", "pareto"))
+    ap.add_argument("what", choices=("restitution", "shear", "cgwidth", "skin", "stability", "pareto"))
     ap.add_argument("--start", help="settled state of the mini cell")
-    ap.add_argument("--duration", type=float, default=2.0)
+    ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--skins", default="0.05,0.1,0.2,0.25", help="skin: Verlet skins in mean diameters")
     args = ap.parse_args()
-    if args.what in ("shear", "skin") and not args.start:
+    if args.what in ("shear", "cgwidth", "skin") and not args.start:
         sys.exit("--start is required")
     {"restitution": restitution_vs_dt, "stability": stability, "pareto": pareto}.get(args.what, lambda: None)()
     if args.what == "shear":
         shear_vs_dt(args.start, args.duration)
+    if args.what == "cgwidth":
+        cg_width(args.start, args.duration)
     if args.what == "skin":
         skin_vs_cost(args.start, args.duration, [float(v) for v in args.skins.split(",")])
 
