@@ -47,7 +47,8 @@ def bench_scene(n, start=None, liquid="none"):
     if start is not None:
         scene["particles"] = {"start": os.path.abspath(start)}
         with np.load(start) as packed:            # the packing's own box (a tiled packing is wider)
-            scene["geometry"].update(lower=packed["box_lower"].tolist(), upper=packed["box_upper"].tolist())
+            if "box_lower" in packed.files:
+                scene["geometry"].update(lower=packed["box_lower"].tolist(), upper=packed["box_upper"].tolist())
     scene["liquid"] = dict(LIQUID[liquid])
     return scene
 

@@ -144,11 +144,11 @@ def tables(tag):
 def table(args):
     text = open(DOC).read()
     for name, body in tables(args.tag).items():
-        pattern = re.compile(rf"(<!-- throughput:{name} -->\n).*?(\n<!-- /throughput:{name} -->)", re.S)
+        pattern = re.compile(rf"(<!-- throughput:{name} -->\n)(?:.*?\n)?(<!-- /throughput:{name} -->)", re.S)
         if not pattern.search(text):
             print(f"docs/performance.md has no <!-- throughput:{name} --> block; table:\n{body}\n")
             continue
-        text = pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
+        text = pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
     with open(DOC, "w") as fh:
         fh.write(text)
 
