@@ -206,7 +206,7 @@ class Simulation:
         dt = sim_t["dt"]
         self.dt = self.contact_time / sim_t["steps_per_contact"] if dt == "auto" else dt
         if self.dt > self.contact_time / 5.0:
-            raise SceneError("simulation.dt", f"must be below t_c/5 = {self.contact_time / 5:.3g} s for a stable "
+            raise SceneError("simulation.dt", f"must be below t_c/5 = {self.contact_time / 5:.6g} s for a stable "
                              "contact integration", self.dt)
         self.friction = self._friction_on()
         self.models = active_models(self.scene, self.friction)
