@@ -85,3 +85,40 @@ def test_history_survives_rebuilds_and_resorting():
     springs_b = np.array([sb[k] for k in sorted(sa)])
     assert np.abs(springs_a).max() > 0
     np.testing.assert_allclose(springs_b, springs_a, rtol=0, atol=1e-12)
+
+
+def _run_with_build_chunks(scene, chunks, steps):
+    """Shake a one-thread run whose neighbour builds split the particles into ``chunks`` parallel
+    chunks (the force pass stays one chunk); returns its build count and what the run ends with."""
+    from test_liquid import shake
+    sim = wetdem.Simulation(scene)
+    sim.scratch = sim.scratch._replace(chunk=np.zeros(chunks, np.int64))
+    shake(sim, steps, every=100)
+    n_pairs = sim.NL.start[-1]
+    out = [sim.particles.positions, sim.particles.velocities, sim.particles.angular_velocities,
+           sim.NL.start.copy(), sim.NL.j[:n_pairs].copy(), sim.NL.image[:n_pairs].copy(),
+           sim.NL.xi[:n_pairs].copy()]
+    if sim.wet:
+        out += [sim.particles.film_volumes, sim.NL.bridge[:n_pairs].copy(), sim.NL.share[:n_pairs].copy()]
+    return sim.counters[1], out     # BUILDS
+
+
+@pytest.mark.parametrize("where", ["periodic-wet", "sector-wet"])
+def test_builds_split_into_chunks_give_the_same_bits(where):
+    """The neighbour build, the history carry-over and the wet list's pruning run in parallel chunks of
+    particles and close the chunks' regions up afterwards: any number of chunks must give the same list
+    and so the same trajectory, bit for bit (periodic box with sheared walls and migration; a sector
+    cell whose wet cluster crosses the seam)."""
+    from test_liquid import shaken_wet_scene
+    from test_sector import cell, cluster
+    if where == "periodic-wet":
+        scene, steps = shaken_wet_scene(), 1500
+    else:
+        scene = cell(90.0, cluster(), {"mode": "migration", "film_volume": 2e-12, "max_bridge_volume": 4e-12})
+        steps = 600
+    builds, reference = _run_with_build_chunks(scene, 1, steps)
+    assert builds > 5
+    for chunks in (2, 3, 5):
+        _, result = _run_with_build_chunks(scene, chunks, steps)
+        for a, b in zip(reference, result):
+            assert np.array_equal(a, b)

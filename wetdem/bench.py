@@ -54,17 +54,29 @@ def bench_scene(n, start=None, liquid="none"):
 
 
 TILE_BASE = 80_000   # packings larger than this are tiled copies of the settled 80 000 packing
+SETTLED_RMS_SPEED = 0.01   # m/s: a packing counts as settled once its RMS speed is below this
+SETTLE_CHECK = 0.05        # s of settling between two checks of the RMS speed
+SETTLE_LONGEST = 3.0       # s: settling stops here even if the speed is still above SETTLED_RMS_SPEED
+
+
+def rms_speed(velocities):
+    """RMS particle speed sqrt(<|v|²>) [m/s]."""
+    return float(np.sqrt(np.mean(np.sum(velocities * velocities, axis=1))))
 
 
 def settled_packing(n, cache):
-    """Path of a settled packing of N particles: made once (0.25 s of settling under gravity), or for
-    N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing along the periodic x and y."""
+    """Path of a settled packing of N particles: made once (settled under gravity until its RMS speed is
+    below SETTLED_RMS_SPEED, so that a tall packing is as still as a low one and the benchmark's rebuild
+    rate does not depend on N), or for N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing
+    along the periodic x and y. A cached file from before the speed criterion is made again."""
     from .io.state_file import save_state
     from .simulation import Simulation
     os.makedirs(cache, exist_ok=True)
     path = os.path.join(cache, f"packing-{n}.npz")
     if os.path.exists(path):
-        return path
+        with np.load(path) as packed:
+            if "settled_rms_speed" in packed.files:
+                return path
     if n > TILE_BASE:
         k = math.isqrt(n // TILE_BASE)
         if k * k * TILE_BASE != n:
@@ -73,12 +85,16 @@ def settled_packing(n, cache):
         tile_packing(settled_packing(TILE_BASE, cache), path, k)
         return path
     sim = Simulation(bench_scene(n), threads=2)
-    sim.advance(int(round(0.25 / sim.dt)))
+    check = int(round(SETTLE_CHECK / sim.dt))
+    sim.advance(check)
+    while rms_speed(sim.particles.velocities) > SETTLED_RMS_SPEED and sim.time < SETTLE_LONGEST:
+        sim.advance(check)
     save_state(path, sim)
     geo = sim.scene["geometry"]
     state = dict(np.load(path))
     state.update(box_lower=np.array(geo["lower"]), box_upper=np.array(geo["upper"]),
-                 periodic=np.array(geo["periodic"]))
+                 periodic=np.array(geo["periodic"]), settled_rms_speed=rms_speed(sim.particles.velocities),
+                 settle_time=sim.time)
     np.savez(path, **state)
     return path
 

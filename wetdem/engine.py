@@ -44,19 +44,27 @@ def _law(lpar, lint):
             lpar[THETA], lpar[CAP_RATIO], lpar[CONTACT_COEFF])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bridge_force(ri, rj, gap, volume, law):
     """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
-    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary); an overlapping
-    pair whose force is C R (``capillary.contact_force_coefficient``) costs one product."""
-    model, overlap, convention, soulie_effective, _, gamma, theta, _, contact = law
+    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary). Kept out of
+    line: the pair loops call it for stretched bridges and for touching ones without a constant C."""
+    model, overlap, convention, soulie_effective, _, gamma, theta, _, _ = law
     r_eff = effective_radius(ri, rj, convention)
-    if gap < 0.0 and contact > 0.0:
-        return contact * r_eff
     r1, r2 = ri, rj
     if soulie_effective:
         r1, r2 = r_eff, r_eff
     return capillary_force(model, overlap, gap, volume, r_eff, r1, r2, gamma, theta)
+
+
+@njit(cache=True, inline="always")
+def _touching_bridge_force(ri, rj, gap, volume, law):
+    """Force [N] of a bridge between overlapping particles (gap < 0): C R where the overlap rule makes it
+    V-independent (``capillary.contact_force_coefficient``, one product), else the law out of line."""
+    contact = law[8]
+    if contact > 0.0:
+        return contact * effective_radius(ri, rj, law[2])
+    return _bridge_force(ri, rj, gap, volume, law)
 
 
 @njit(cache=True, inline="always")
@@ -186,7 +194,7 @@ def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, tou
         if bridge is not None:
             volume = bridge[k]
             if volume > 0.0:
-                fc = _bridge_force(ri, radius[j], -overlap, volume, law)
+                fc = _touching_bridge_force(ri, radius[j], -overlap, volume, law)
                 F0 -= fc * n0
                 F1 -= fc * n1
                 F2 -= fc * n2
@@ -291,7 +299,7 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
         if wet:
             volume = wall_bridge[i, w]
             if volume > 0.0:
-                fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
+                fc = _touching_bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
                 F0 -= fc * n0
                 F1 -= fc * n1
                 F2 -= fc * n2
@@ -324,22 +332,16 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, lpa
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
     n = P.pos.shape[0]
-    force, torque, bounds = F.force, F.torque, F.bounds
+    force, torque, bounds, rows = F.force, F.torque, F.bounds, F.rows
     pos, vel, omega, radius, species = P.pos, P.vel, P.omega, P.radius, P.species
     start, partner, image, touch, xi = NL.start, NL.j, NL.image, NL.touch, NL.xi
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         f = force[c]
         tq = torque[c]
-        for i in range(n):
-            f[i, 0] = 0.0
-            f[i, 1] = 0.0
-            f[i, 2] = 0.0
+        _zero_rows(f, rows[c, 0], rows[c, 1])
         if friction:
-            for i in range(n):
-                tq[i, 0] = 0.0
-                tq[i, 1] = 0.0
-                tq[i, 2] = 0.0
+            _zero_rows(tq, rows[c, 0], rows[c, 1])
         pair_events = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner,
                                   image, touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event,
                                   found, c, lpar, lint)
@@ -364,7 +366,7 @@ def kick(P, F, params, drift, max_disp2, walls):
     # plain local arrays: numba's parfor drops writes made through a tuple attribute
     pos, vel, omega, start = P.pos, P.vel, P.omega, P.pos_at_build
     inv_mass, inv_inertia, carrier = P.inv_mass, P.inv_inertia, P.carrier
-    force, torque, bounds = F.force, F.torque, F.bounds
+    force, torque, bounds, rows = F.force, F.torque, F.bounds, F.rows
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         largest = 0.0
@@ -374,10 +376,11 @@ def kick(P, F, params, drift, max_disp2, walls):
                 f0 = 0.0
                 f1 = 0.0
                 f2 = 0.0
-                for b in range(n_chunks):
-                    f0 += force[b, i, 0]
-                    f1 += force[b, i, 1]
-                    f2 += force[b, i, 2]
+                for b in range(n_chunks):      # chunks that do not write row i hold 0 there
+                    if rows[b, 0] <= i < rows[b, 1]:
+                        f0 += force[b, i, 0]
+                        f1 += force[b, i, 1]
+                        f2 += force[b, i, 2]
                 vel[i, 0] += h * (f0 * im + g0)
                 vel[i, 1] += h * (f1 * im + g1)
                 vel[i, 2] += h * (f2 * im + g2)
@@ -387,9 +390,10 @@ def kick(P, F, params, drift, max_disp2, walls):
                     t1 = 0.0
                     t2 = 0.0
                     for b in range(n_chunks):
-                        t0 += torque[b, i, 0]
-                        t1 += torque[b, i, 1]
-                        t2 += torque[b, i, 2]
+                        if rows[b, 0] <= i < rows[b, 1]:
+                            t0 += torque[b, i, 0]
+                            t1 += torque[b, i, 1]
+                            t2 += torque[b, i, 2]
                     omega[i, 0] += h * t0 * ii
                     omega[i, 1] += h * t1 * ii
                     omega[i, 2] += h * t2 * ii
@@ -430,8 +434,10 @@ def _permute_particles(P, walls, liquid, S, order):
 
 
 @njit(cache=True)
-def _balance_chunks(NL, bounds):
-    """Chunk boundaries with about equal numbers of pairs (then of particles) per chunk."""
+def balance_chunks(NL, F):
+    """Chunk boundaries with about equal numbers of pairs (then of particles) per chunk, and the rows
+    each chunk writes: from its first particle to the last of them or of their partners."""
+    bounds, rows = F.bounds, F.rows
     n = NL.start.shape[0] - 1
     n_chunks = bounds.shape[0] - 1
     total = NL.start[n] + n
@@ -443,6 +449,31 @@ def _balance_chunks(NL, bounds):
             i += 1
         bounds[c] = i
     bounds[n_chunks] = n
+    for c in range(n_chunks):
+        last = bounds[c + 1]
+        for k in range(NL.start[bounds[c]], NL.start[bounds[c + 1]]):
+            last = max(last, NL.j[k] + 1)
+        rows[c, 0] = bounds[c]
+        rows[c, 1] = last
+
+
+def set_forces(F, force, torque):
+    """Put the summed force and torque of every particle [N, N m] into the buffers of the chunk that owns
+    it (a restart's saved forces), the other rows 0, so the next half kick uses them as they were."""
+    F.force[:] = 0.0
+    F.torque[:] = 0.0
+    for c in range(F.bounds.shape[0] - 1):
+        own = slice(F.bounds[c], F.bounds[c + 1])
+        F.force[c, own] = force[own]
+        F.torque[c, own] = torque[own]
+
+
+@njit(cache=True)
+def _zero_rows(a, first, last):
+    for i in range(first, last):
+        a[i, 0] = 0.0
+        a[i, 1] = 0.0
+        a[i, 2] = 0.0
 
 
 @njit(cache=True)
@@ -476,7 +507,8 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         permute_rows(grid.cell_of, grid.order, S.i64)
         for k in range(n):
             grid.items[k] = k
-    n_pairs = build_pairs(P.pos, P.radius, P.inv_mass, params[REACH], grid, periodic, NS.start, NS.j, NS.image)
+    n_pairs = build_pairs(P.pos, P.radius, P.inv_mass, params[REACH], grid, periodic, NS.start, NS.j, NS.image,
+                          S.chunk)
     if n_pairs < 0:
         if reorder:
             _permute_particles(P, walls, liquid, S, grid.new_of_old)
@@ -488,10 +520,10 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         lost = carry_history(NL, NS, n_pairs, grid.new_of_old, reorder, friction, None)
     if liquid is not None:
         if periodic is not None:
-            n_pairs = drop_unbridged(NS, n_pairs, P.pos, P.radius, params[SKIN], periodic.shift, periodic.rotation)
+            drop_unbridged(NS, P.pos, P.radius, params[SKIN], periodic.shift, periodic.rotation, S.chunk)
         else:
-            n_pairs = drop_unbridged(NS, n_pairs, P.pos, P.radius, params[SKIN], None, None)
-    copy_list(NS, NL, n_pairs)
+            drop_unbridged(NS, P.pos, P.radius, params[SKIN], None, None, S.chunk)
+    n_pairs = copy_list(NS, NL, S.chunk)
     if liquid is not None:
         build_reverse_index(NL, n_pairs)
     for i in range(n):
@@ -500,7 +532,10 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         P.pos_at_build[i, 2] = P.pos[i, 2]
     if walls is not None:
         mark_near_walls(walls, P.pos, P.radius, P.inv_mass, params[REACH])
-    _balance_chunks(NL, F.bounds)
+    for c in range(F.force.shape[0]):      # the rows a chunk wrote may not be its rows from now on
+        _zero_rows(F.force[c], 0, n)
+        _zero_rows(F.torque[c], 0, n)
+    balance_chunks(NL, F)
     counters[BUILDS] += 1
     if lost:
         counters[LOST] += lost

@@ -9,7 +9,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .state import NO_IMAGE, ROTATE_BACK, ROTATE_ON
 
@@ -24,7 +24,7 @@ Grid = namedtuple("Grid", [
     "size",         # (3,) m, cell edge per axis
 ])
 
-Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3", "w3f", "wrap"])
+Scratch = namedtuple("Scratch", ["v3", "v1", "i64", "i32", "w1", "w3", "w3f", "wrap", "chunk"])
 
 
 def make_grid(n, cell_capacity):
@@ -33,10 +33,10 @@ def make_grid(n, cell_capacity):
                 np.zeros(3), np.ones(3))
 
 
-def make_scratch(n, n_walls):
+def make_scratch(n, n_walls, n_chunks):
     return Scratch(np.zeros((n, 3)), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int32),
                    np.zeros((n, n_walls), np.uint8), np.zeros((n, n_walls, 3)), np.zeros((n, n_walls)),
-                   np.full(n, NO_IMAGE, np.int8))
+                   np.full(n, NO_IMAGE, np.int8), np.zeros(n_chunks, np.int64))
 
 
 @njit(cache=True)
@@ -121,11 +121,11 @@ def bin_particles(pos, grid, n_cells):
 
 
 @njit(cache=True, inline="always")
-def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, pos, grid, partner, image, count):
+def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, pos, grid, partner, image, count,
+               limit):
     """Append the pairs of i with the particles j > i of one cell that lie within r_i + r_j + reach of
     the point d (i's centre, or its image); pairs of two fixed particles are skipped. Returns the count
-    (beyond the capacity only counted)."""
-    cap = partner.shape[0]
+    (entries at ``limit`` and beyond only counted)."""
     for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
         j = grid.items[k]
         if j <= i or (fixed and inv_mass[j] == 0.0):
@@ -135,7 +135,7 @@ def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, po
         e2 = d2 - pos[j, 2]
         cut = ri + radius[j] + reach
         if e0 * e0 + e1 * e1 + e2 * e2 < cut * cut:
-            if count < cap:
+            if count < limit:
                 partner[count] = j
                 image[count] = code
             count += 1
@@ -143,7 +143,7 @@ def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, po
 
 
 @njit(cache=True)
-def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner, image, count):
+def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner, image, count, limit):
     """Pairs of i with the particles j > i near the point q (i's centre turned across a seam): their
     distance |q − x_j| is the distance from i to j's image of code ``code``. Returns the new count."""
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
@@ -156,131 +156,166 @@ def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner,
         for y in range(max(cy - 1, 0), min(cy + 2, ny)):
             for x in range(max(cx - 1, 0), min(cx + 2, nx)):
                 count = _scan_cell((z * ny + y) * nx + x, i, q0, q1, q2, code, fixed, ri, radius, inv_mass, reach,
-                                   pos, grid, partner, image, count)
+                                   pos, grid, partner, image, count, limit)
     return count
 
 
-@njit(cache=True)
-def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, image):
+@njit(cache=True, inline="always")
+def _particle_pairs(i, pos, radius, inv_mass, reach, grid, periodic, seam_cut, ca, sa, partner, image, count, limit):
+    """Append the pairs (i, j > i) of particle i: the 27 cells around its own, through the periodic box
+    faces, and (``seam_cut`` > 0: r_largest + reach in a sector) across the seams. Returns the count."""
+    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
+    fixed = inv_mass[i] == 0.0
+    c = grid.cell_of[i]
+    cx = c % nx
+    cy = (c // nx) % ny
+    cz = c // (nx * ny)
+    xi0, xi1, xi2, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+    for oz in range(-1, 2):
+        z = cz + oz
+        sz = 0
+        if z < 0 or z >= nz:
+            if periodic is None:
+                continue
+            if not periodic.mask[2]:
+                continue
+            sz = -1 if z < 0 else 1
+            z -= sz * nz
+        for oy in range(-1, 2):
+            y = cy + oy
+            sy = 0
+            if y < 0 or y >= ny:
+                if periodic is None:
+                    continue
+                if not periodic.mask[1]:
+                    continue
+                sy = -1 if y < 0 else 1
+                y -= sy * ny
+            for ox in range(-1, 2):
+                x = cx + ox
+                sx = 0
+                if x < 0 or x >= nx:
+                    if periodic is None:
+                        continue
+                    if not periodic.mask[0]:
+                        continue
+                    sx = -1 if x < 0 else 1
+                    x -= sx * nx
+                code = (sx + 1) * 9 + (sy + 1) * 3 + (sz + 1)
+                d0 = xi0
+                d1 = xi1
+                d2 = xi2
+                if periodic is not None:
+                    if code != NO_IMAGE:
+                        d0 -= periodic.shift[code, 0]
+                        d1 -= periodic.shift[code, 1]
+                        d2 -= periodic.shift[code, 2]
+                count = _scan_cell((z * ny + y) * nx + x, i, d0, d1, d2, code, fixed, ri, radius, inv_mass,
+                                   reach, pos, grid, partner, image, count, limit)
+    if seam_cut > 0.0:
+        # i near the seam φ = 0 meets j near φ = α through j's image turned by −α, and i near the
+        # seam φ = α meets j near φ = 0 through j's image turned by +α
+        cut = ri + seam_cut
+        if _seam_distance(xi0, xi1, 1.0, 0.0) < cut:
+            count = _seam_scan(i, ca * xi0 - sa * xi1, sa * xi0 + ca * xi1, xi2, ROTATE_BACK, radius, inv_mass,
+                               reach, pos, grid, partner, image, count, limit)
+        if _seam_distance(xi0, xi1, ca, sa) < cut:
+            count = _seam_scan(i, ca * xi0 + sa * xi1, -sa * xi0 + ca * xi1, xi2, ROTATE_ON, radius, inv_mass,
+                               reach, pos, grid, partner, image, count, limit)
+    return count
+
+
+@njit(cache=True, parallel=True)
+def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, image, chunk_count):
     """Half Verlet list of all pairs i < j with |x_i − x_j| < r_i + r_j + reach (full 27-cell stencil),
     through the periodic box faces or the seams of a sector; pairs of two fixed particles are left out
     (they exert nothing on each other that could move them).
 
-    Returns the number of pairs, or −(needed) when ``partner`` is too small (nothing is lost then:
+    The particles are split into C = len(chunk_count) equal index ranges, scanned in parallel, each
+    into its own 1/C of the pair arrays; then the regions are closed up in chunk order. Each particle's
+    pairs come out in the same order whatever C, so the list is the same, bit for bit, for any thread
+    count. Returns the number of pairs, or −(needed) when a region is too small (nothing is lost then:
     the caller grows the arrays and builds again)."""
     n = pos.shape[0]
-    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
     cap = partner.shape[0]
-    count = 0
-    sector = 0.0
+    n_chunks = chunk_count.shape[0]
+    seam_cut = 0.0
+    ca, sa = 1.0, 0.0
     if periodic is not None:
         sector = periodic.sector[0]
-    r_largest = 0.0
-    ca, sa = 1.0, 0.0
-    if sector > 0.0:
-        for i in range(n):
-            r_largest = max(r_largest, radius[i])
-        ca, sa = math.cos(sector), math.sin(sector)
-    for i in range(n):
-        start[i] = count
-        fixed = inv_mass[i] == 0.0
-        c = grid.cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        xi0, xi1, xi2, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
-        for oz in range(-1, 2):
-            z = cz + oz
-            sz = 0
-            if z < 0 or z >= nz:
-                if periodic is None:
-                    continue
-                if not periodic.mask[2]:
-                    continue
-                sz = -1 if z < 0 else 1
-                z -= sz * nz
-            for oy in range(-1, 2):
-                y = cy + oy
-                sy = 0
-                if y < 0 or y >= ny:
-                    if periodic is None:
-                        continue
-                    if not periodic.mask[1]:
-                        continue
-                    sy = -1 if y < 0 else 1
-                    y -= sy * ny
-                for ox in range(-1, 2):
-                    x = cx + ox
-                    sx = 0
-                    if x < 0 or x >= nx:
-                        if periodic is None:
-                            continue
-                        if not periodic.mask[0]:
-                            continue
-                        sx = -1 if x < 0 else 1
-                        x -= sx * nx
-                    code = (sx + 1) * 9 + (sy + 1) * 3 + (sz + 1)
-                    d0 = xi0
-                    d1 = xi1
-                    d2 = xi2
-                    if periodic is not None:
-                        if code != NO_IMAGE:
-                            d0 -= periodic.shift[code, 0]
-                            d1 -= periodic.shift[code, 1]
-                            d2 -= periodic.shift[code, 2]
-                    count = _scan_cell((z * ny + y) * nx + x, i, d0, d1, d2, code, fixed, ri, radius, inv_mass,
-                                       reach, pos, grid, partner, image, count)
         if sector > 0.0:
-            # i near the seam φ = 0 meets j near φ = α through j's image turned by −α, and i near the
-            # seam φ = α meets j near φ = 0 through j's image turned by +α
-            cut = ri + r_largest + reach
-            if _seam_distance(xi0, xi1, 1.0, 0.0) < cut:
-                count = _seam_scan(i, ca * xi0 - sa * xi1, sa * xi0 + ca * xi1, xi2, ROTATE_BACK, radius, inv_mass,
-                                   reach, pos, grid, partner, image, count)
-            if _seam_distance(xi0, xi1, ca, sa) < cut:
-                count = _seam_scan(i, ca * xi0 + sa * xi1, -sa * xi0 + ca * xi1, xi2, ROTATE_ON, radius, inv_mass,
-                                   reach, pos, grid, partner, image, count)
-    start[n] = count
-    if count > cap:
-        return -count
-    return count
+            r_largest = 0.0
+            for i in range(n):
+                r_largest = max(r_largest, radius[i])
+            seam_cut = r_largest + reach
+            ca, sa = math.cos(sector), math.sin(sector)
+    for c in prange(n_chunks):
+        base = cap * c // n_chunks
+        limit = cap * (c + 1) // n_chunks
+        count = base
+        for i in range(n * c // n_chunks, n * (c + 1) // n_chunks):
+            start[i] = count
+            count = _particle_pairs(i, pos, radius, inv_mass, reach, grid, periodic, seam_cut, ca, sa, partner,
+                                    image, count, limit)
+        chunk_count[c] = count - base
+    largest = 0
+    overflow = False
+    for c in range(n_chunks):
+        largest = max(largest, chunk_count[c])
+        overflow |= chunk_count[c] > cap * (c + 1) // n_chunks - cap * c // n_chunks
+    if overflow:
+        return -(n_chunks * (largest + 1))
+    total = chunk_count[0]
+    for c in range(1, n_chunks):
+        moved_by = cap * c // n_chunks - total
+        if moved_by > 0:
+            base = cap * c // n_chunks
+            for k in range(chunk_count[c]):
+                partner[total + k] = partner[base + k]
+                image[total + k] = image[base + k]
+            for i in range(n * c // n_chunks, n * (c + 1) // n_chunks):
+                start[i] -= moved_by
+        total += chunk_count[c]
+    start[n] = total
+    return total
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
     """Copy the history of every touching or bridged pair of the old list into the new list.
 
     Pair indices are mapped through the re-sort (``new_of_old``); a pair whose order flips (i > j)
     gets its antisymmetric history (the tangential spring ξ, kept in i's frame) negated and its two
     bridge shares swapped; across a sector seam (``rotation``: the image rotations, None without a
-    sector) the flipped spring is also turned into j's frame, ξ ← −R_cᵀ ξ. Returns the number of
-    touching or bridged pairs that the new list lacks (0 unless the reach is broken; the caller stops
-    the run rather than lose a contact or its liquid)."""
+    sector) the flipped spring is also turned into j's frame, ξ ← −R_cᵀ ξ. The old particles are
+    visited in parallel: every new pair receives from one old pair only (all images of a pair sit in
+    the list of the same old particle), so the result does not depend on the thread count. Returns the
+    number of touching or bridged pairs that the new list lacks (0 unless the reach is broken; the
+    caller stops the run rather than lose a contact or its liquid)."""
     n = old.start.shape[0] - 1
-    old_touch, old_j, old_xi, old_bridge, old_share = old.touch, old.j, old.xi, old.bridge, old.share
-    new_touch, new_j, new_start, new_xi, new_bridge, new_share = (new.touch, new.j, new.start, new.xi,
-                                                                 new.bridge, new.share)
+    old_start, old_touch, old_j, old_image, old_xi = old.start, old.touch, old.j, old.image, old.xi
+    old_bridge, old_share = old.bridge, old.share
+    new_touch, new_j, new_start, new_xi = new.touch, new.j, new.start, new.xi
+    new_bridge, new_share, new_event = new.bridge, new.share, new.event
     wet = old_bridge.shape[0] > 0
-    for k in range(n_new):
+    for k in prange(n_new):
         new_touch[k] = 0
-    if friction:
-        for k in range(n_new):
+        if friction:
             new_xi[k, 0] = 0.0
             new_xi[k, 1] = 0.0
             new_xi[k, 2] = 0.0
-    if wet:
-        for k in range(n_new):
+        if wet:
             new_bridge[k] = 0.0
             new_share[k, 0] = 0.0
             new_share[k, 1] = 0.0
-            new.event[k] = 0
+            new_event[k] = 0
     lost = 0
-    for i_old in range(n):
-        for k in range(old.start[i_old], old.start[i_old + 1]):
+    for i_old in prange(n):
+        for k in range(old_start[i_old], old_start[i_old + 1]):
             bridged = wet and old_bridge[k] > 0.0
             if not old_touch[k] and not bridged:
                 continue
-            i = i_old
+            i = np.int64(i_old)
             j = np.int64(old_j[k])
             if reorder:
                 i = new_of_old[i]
@@ -300,8 +335,8 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
             new_touch[found] = old_touch[k]
             if friction:
                 x0, x1 = old_xi[k, 0], old_xi[k, 1]
-                if rotation is not None and sign < 0.0 and old.image[k] != NO_IMAGE:
-                    c, s = rotation[old.image[k], 0], rotation[old.image[k], 1]
+                if rotation is not None and sign < 0.0 and old_image[k] != NO_IMAGE:
+                    c, s = rotation[old_image[k], 0], rotation[old_image[k], 1]
                     x0, x1 = c * x0 + s * x1, c * x1 - s * x0
                 new_xi[found, 0] = sign * x0
                 new_xi[found, 1] = sign * x1
@@ -314,68 +349,97 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
     return lost
 
 
-@njit(cache=True)
-def drop_unbridged(nl, n_pairs, pos, radius, cut, shift, rot):
+@njit(cache=True, parallel=True)
+def drop_unbridged(nl, pos, radius, cut, shift, rot, chunk_kept):
     """Drop from a freshly built wet list (its history carried) the pairs that hold no bridge and whose
-    surface gap exceeds ``cut`` (the skin) [m]; returns the number of pairs kept.
+    surface gap exceeds ``cut`` (the skin) [m].
 
     A wet list is built with the reach of the longest bridge, s_c(V_max) + skin, so that no stretched
     bridge leaves it. A pair without a bridge only forms one on contact, which it cannot make before the
     next build unless its gap is within the skin (a build follows any half-skin displacement), so the
-    force pass need not visit it. j's image is x_j' = R x_j + t, as in the force pass."""
-    start, partner, image, bridge = nl.start, nl.j, nl.image, nl.bridge
+    force pass need not visit it. j's image is x_j' = R x_j + t, as in the force pass. Each chunk of
+    particles (the split of ``build_pairs``) closes up its kept pairs at the head of its own region, in
+    parallel, and leaves their number in ``chunk_kept``; ``copy_list`` closes the regions up."""
+    start, partner, image, touch, xi = nl.start, nl.j, nl.image, nl.touch, nl.xi
+    bridge, share, event = nl.bridge, nl.share, nl.event
+    friction = xi.shape[0] > 0
     n = start.shape[0] - 1
-    kept = 0
-    lo = start[0]
-    for i in range(n):
-        hi = start[i + 1]
-        start[i] = kept
-        for k in range(lo, hi):
-            j = partner[k]
-            if bridge[k] <= 0.0:
-                xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
-                if shift is not None and image[k] != NO_IMAGE:
-                    c, s = rot[image[k], 0], rot[image[k], 1]
-                    xj0, xj1 = c * xj0 - s * xj1 + shift[image[k], 0], s * xj0 + c * xj1 + shift[image[k], 1]
-                    xj2 += shift[image[k], 2]
-                d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
-                outer = radius[i] + radius[j] + cut
-                if d0 * d0 + d1 * d1 + d2 * d2 >= outer * outer:
-                    continue
-            if kept != k:
-                partner[kept] = j
-                image[kept] = image[k]
-                nl.touch[kept] = nl.touch[k]
-                for a in range(nl.xi.shape[1] if nl.xi.shape[0] > 0 else 0):
-                    nl.xi[kept, a] = nl.xi[k, a]
-                bridge[kept] = bridge[k]
-                nl.share[kept, 0] = nl.share[k, 0]
-                nl.share[kept, 1] = nl.share[k, 1]
-                nl.event[kept] = nl.event[k]
-            kept += 1
-        lo = hi
-    start[n] = kept
-    return kept
+    n_chunks = chunk_kept.shape[0]
+    for c in prange(n_chunks):
+        i0, i1 = n * c // n_chunks, n * (c + 1) // n_chunks
+        kept = start[i0]
+        lo = kept
+        for i in range(i0, i1):
+            hi = start[i + 1]
+            if i > i0:
+                start[i] = kept
+            for k in range(lo, hi):
+                j = partner[k]
+                if bridge[k] <= 0.0:
+                    xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
+                    if shift is not None and image[k] != NO_IMAGE:
+                        cr, sr = rot[image[k], 0], rot[image[k], 1]
+                        xj0, xj1 = cr * xj0 - sr * xj1 + shift[image[k], 0], sr * xj0 + cr * xj1 + shift[image[k], 1]
+                        xj2 += shift[image[k], 2]
+                    d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
+                    outer = radius[i] + radius[j] + cut
+                    if d0 * d0 + d1 * d1 + d2 * d2 >= outer * outer:
+                        continue
+                if kept != k:
+                    partner[kept] = j
+                    image[kept] = image[k]
+                    touch[kept] = touch[k]
+                    if friction:
+                        xi[kept, 0] = xi[k, 0]
+                        xi[kept, 1] = xi[k, 1]
+                        xi[kept, 2] = xi[k, 2]
+                    bridge[kept] = bridge[k]
+                    share[kept, 0] = share[k, 0]
+                    share[kept, 1] = share[k, 1]
+                    event[kept] = event[k]
+                kept += 1
+            lo = hi
+        chunk_kept[c] = kept - start[i0]
 
 
-@njit(cache=True)
-def copy_list(src, dst, n_pairs):
-    n = src.start.shape[0]
-    for i in range(n):
-        dst.start[i] = src.start[i]
-    for k in range(n_pairs):
-        dst.j[k] = src.j[k]
-        dst.image[k] = src.image[k]
-        dst.touch[k] = src.touch[k]
-    for k in range(min(n_pairs, src.xi.shape[0])):
-        dst.xi[k, 0] = src.xi[k, 0]
-        dst.xi[k, 1] = src.xi[k, 1]
-        dst.xi[k, 2] = src.xi[k, 2]
-    for k in range(min(n_pairs, src.bridge.shape[0])):
-        dst.bridge[k] = src.bridge[k]
-        dst.share[k, 0] = src.share[k, 0]
-        dst.share[k, 1] = src.share[k, 1]
-        dst.event[k] = src.event[k]
+@njit(cache=True, parallel=True)
+def copy_list(src, dst, chunk_kept):
+    """dst ← src, closing up the chunk regions: chunk c (particles n c / C … n (c + 1) / C, the split of
+    ``build_pairs``) holds ``chunk_kept[c]`` pairs from src.start of its first particle on. Returns the
+    number of pairs."""
+    src_start, src_j, src_image, src_touch, src_xi = src.start, src.j, src.image, src.touch, src.xi
+    src_bridge, src_share, src_event = src.bridge, src.share, src.event
+    dst_start, dst_j, dst_image, dst_touch, dst_xi = dst.start, dst.j, dst.image, dst.touch, dst.xi
+    dst_bridge, dst_share, dst_event = dst.bridge, dst.share, dst.event
+    friction = src_xi.shape[0] > 0
+    wet = src_bridge.shape[0] > 0
+    n = src_start.shape[0] - 1
+    n_chunks = chunk_kept.shape[0]
+    for c in prange(n_chunks):
+        i0, i1 = n * c // n_chunks, n * (c + 1) // n_chunks
+        offset = 0
+        for b in range(c):
+            offset += chunk_kept[b]
+        moved_by = src_start[i0] - offset
+        for i in range(i0, i1):
+            dst_start[i] = src_start[i] - moved_by
+        if c == n_chunks - 1:        # (written here: numba drops a write after the parallel loop)
+            dst_start[n] = offset + chunk_kept[c]
+        for k in range(src_start[i0], src_start[i0] + chunk_kept[c]):
+            d = k - moved_by
+            dst_j[d] = src_j[k]
+            dst_image[d] = src_image[k]
+            dst_touch[d] = src_touch[k]
+            if friction:
+                dst_xi[d, 0] = src_xi[k, 0]
+                dst_xi[d, 1] = src_xi[k, 1]
+                dst_xi[d, 2] = src_xi[k, 2]
+            if wet:
+                dst_bridge[d] = src_bridge[k]
+                dst_share[d, 0] = src_share[k, 0]
+                dst_share[d, 1] = src_share[k, 1]
+                dst_event[d] = src_event[k]
+    return dst_start[n]
 
 
 @njit(cache=True)

@@ -233,11 +233,13 @@ class Simulation:
         self.params[engine.SORT_INTERVAL] = sim_t["sort_interval"]
         self.counters = np.zeros(engine.N_COUNTERS, np.int64)
         chunks = self.threads
-        self.F = Forces(np.zeros((chunks, n, 3)), np.zeros((chunks, n, 3)), np.zeros(chunks + 1, np.int64))
+        self.F = Forces(np.zeros((chunks, n, 3)), np.zeros((chunks, n, 3)), np.zeros(chunks + 1, np.int64),
+                        np.zeros((chunks, 2), np.int64))
         self.F.bounds[-1] = n
+        self.F.rows[:, 1] = n
         self.max_disp2 = np.zeros(chunks)
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
-        self.scratch = make_scratch(n, len(self.wall_list))
+        self.scratch = make_scratch(n, len(self.wall_list), chunks)
         capacity = 8 * n + 64
         self.liquid = make_liquid(self.scene, radii, chunks, len(self.wall_list))
         self.wet = self.liquid is not None
@@ -360,10 +362,7 @@ class Simulation:
                                               saved_forces is None)):
             pass
         if saved_forces is not None:
-            self.F.force[:] = 0.0
-            self.F.torque[:] = 0.0
-            self.F.force[0] = saved_forces[0][self.P.ids]
-            self.F.torque[0] = saved_forces[1][self.P.ids]
+            engine.set_forces(self.F, saved_forces[0][self.P.ids], saved_forces[1][self.P.ids])
 
     # ---- running ---------------------------------------------------------------------------------
     @property

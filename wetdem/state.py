@@ -24,6 +24,8 @@ Forces = namedtuple("Forces", [
     "force",          # (C, N, 3) N, one buffer per thread chunk; a particle's force is the sum over C
     "torque",         # (C, N, 3) N m
     "bounds",         # (C + 1,) int64, particle index range of each chunk
+    "rows",           # (C, 2) int64, rows [first, last + 1) that chunk c writes (its particles and their
+                      #   partners); every row of force[c], torque[c] outside them stays 0
 ])
 
 NeighborList = namedtuple("NeighborList", [

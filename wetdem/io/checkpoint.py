@@ -33,7 +33,7 @@ FORMAT = "wetdem-checkpoint"
 VERSION = 1
 
 # derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
-_SKIP = {"liquid": ("lpar", "lint", "counts", "found")}
+_SKIP = {"liquid": ("lpar", "lint", "counts", "found"), "F": ("rows",)}
 
 
 def _groups(sim):
@@ -140,10 +140,7 @@ def restore_checkpoint(sim, ckpt):
         import warnings
         warnings.warn(f"checkpoint written with {ckpt['raw.F.force'].shape[0]} threads, resumed with "
                       f"{sim.F.force.shape[0]}: the run goes on correctly but not bit for bit", stacklevel=2)
-        sim.F.force[:] = 0.0
-        sim.F.torque[:] = 0.0
-        sim.F.force[0] = ckpt["raw.F.force"].sum(axis=0)
-        sim.F.torque[0] = ckpt["raw.F.torque"].sum(axis=0)
+        force, torque = ckpt["raw.F.force"].sum(axis=0), ckpt["raw.F.torque"].sum(axis=0)
     m, capacity = int(meta["n_pairs"]), int(meta["capacity"])
     capacity = max(capacity, m)
     sim.NL = empty_neighbor_list(n, capacity, sim.friction, sim.wet)
@@ -156,11 +153,12 @@ def restore_checkpoint(sim, ckpt):
             dst[:] = src
         elif len(dst):
             dst[:len(src)] = src
+    from ..engine import balance_chunks, set_forces
+    balance_chunks(sim.NL, sim.F)     # the same bounds as saved when the chunks are; the rows with them
     if same_chunks:
         sim.max_disp2[:] = ckpt["raw.max_disp2"]
     else:
-        from ..engine import _balance_chunks
-        _balance_chunks(sim.NL, sim.F.bounds)
+        set_forces(sim.F, force, torque)
     sim.counters[:] = ckpt["raw.counters"]
     sim.step_count = int(meta["step_count"])
     sim.start_time = float(meta["start_time"])
