@@ -331,7 +331,6 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, lpa
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
-    n = P.pos.shape[0]
     force, torque, bounds, rows = F.force, F.torque, F.bounds, F.rows
     pos, vel, omega, radius, species = P.pos, P.vel, P.omega, P.radius, P.species
     start, partner, image, touch, xi = NL.start, NL.j, NL.image, NL.touch, NL.xi
