@@ -1,8 +1,12 @@
 """wetdem: discrete element method for weakly wetted granular materials."""
-from . import capillary  # noqa: F401  (contract: wetdem.capillary.force / rupture_distance)
-from .errors import SceneError, SimulationError
-from .scene import load_scene
-from .simulation import Simulation
+from .threads import prefer_openmp
+
+prefer_openmp()   # before any parallel region runs
+
+from . import capillary  # noqa: E402,F401  (contract: wetdem.capillary.force / rupture_distance)
+from .errors import SceneError, SimulationError  # noqa: E402
+from .scene import load_scene  # noqa: E402
+from .simulation import Simulation  # noqa: E402
 
 __all__ = ["load_scene", "Simulation", "SceneError", "SimulationError", "capillary"]
 __version__ = "0.1.0"

@@ -53,7 +53,7 @@ def bench_scene(n, start=None, liquid="none"):
     return scene
 
 
-TILE_BASE = 80_000   # packings larger than this are tiled copies of the settled 80 000 packing
+TILE_BASE = 20_000   # packings larger than this are tiled copies of the settled 20 000 packing
 SETTLED_RMS_SPEED = 0.01   # m/s: a packing counts as settled once its RMS speed is below this
 SETTLE_CHECK = 0.05        # s of settling between two checks of the RMS speed
 SETTLE_LONGEST = 3.0       # s: settling stops here even if the speed is still above SETTLED_RMS_SPEED
@@ -66,9 +66,10 @@ def rms_speed(velocities):
 
 def settled_packing(n, cache):
     """Path of a settled packing of N particles: made once (settled under gravity until its RMS speed is
-    below SETTLED_RMS_SPEED, so that a tall packing is as still as a low one and the benchmark's rebuild
-    rate does not depend on N), or for N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing
-    along the periodic x and y. A cached file from before the speed criterion is made again."""
+    below SETTLED_RMS_SPEED), or for N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing
+    along the periodic x and y: the larger packings have the same height and local structure and differ
+    only in width, so their cost per particle-step shows the code's scaling in N (a taller packing would
+    also settle longer and creep more). A cached file from before the speed criterion is made again."""
     from .io.state_file import save_state
     from .simulation import Simulation
     os.makedirs(cache, exist_ok=True)
@@ -81,7 +82,7 @@ def settled_packing(n, cache):
         k = math.isqrt(n // TILE_BASE)
         if k * k * TILE_BASE != n:
             raise ValueError(f"--sizes: {n} is above {TILE_BASE} but not {TILE_BASE} k^2 (the tiled sizes: "
-                             f"{', '.join(str(TILE_BASE * m * m) for m in range(2, 5))})")
+                             f"{', '.join(str(TILE_BASE * m * m) for m in range(2, 9))})")
         tile_packing(settled_packing(TILE_BASE, cache), path, k)
         return path
     sim = Simulation(bench_scene(n), threads=2)

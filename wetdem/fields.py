@@ -27,12 +27,12 @@ import numpy as np
 from numba import njit
 
 from .errors import SceneError
+from .state import NO_IMAGE, image_position
 
 CART, CYL = 0, 1
 CENTRE, GAUSSIAN, LUCY = 0, 1, 2
 METHODS = {"centre": CENTRE, "gaussian": GAUSSIAN, "lucy": LUCY}
 OPEN, MIRROR, PERIODIC = 0, 1, 2
-NO_IMAGE = 13
 
 # integer grid parameters
 G_COORDS, G_METHOD, G_N, G_BLO, G_BHI, G_RES = 0, 1, 2, 5, 8, 11
@@ -258,12 +258,7 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
             bc[j] += 1
             if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
                 continue
-            xj, yj, zj = pos[j, 0], pos[j, 1], pos[j, 2]
-            code = image[k]
-            if code != NO_IMAGE:
-                cs, sn = rotation[code, 0], rotation[code, 1]
-                xj, yj = cs * xj - sn * yj + shift[code, 0], sn * xj + cs * yj + shift[code, 1]
-                zj = zj + shift[code, 2]
+            xj, yj, zj = image_position(pos, j, image[k], shift, rotation)
             dx, dy, dz = xj - xi, yj - yi, zj - zi
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             t = (ri + 0.5 * (dist - ri - radius[j])) / dist if dist > 0.0 else 0.0

@@ -16,10 +16,10 @@ import sys
 import numpy as np
 from numba import njit
 
-from .engine import _bridge_force, _law, _rupture_gap, _turn
+from .engine import _bridge_force, _law, _rupture_gap
 from .errors import SimulationError
 from .geometry.walls import wall_distance
-from .state import NO_IMAGE
+from .state import image_position
 
 
 def domain_bounds(scene, radii):
@@ -108,14 +108,7 @@ def _pair_sums(pos, radius, inv_mass, species, start, partner, image, xi, kn, kt
         ri = radius[i]
         for k in range(start[i], start[i + 1]):
             j = partner[k]
-            xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
-            if shift is not None:
-                code = image[k]
-                if code != NO_IMAGE:
-                    xj0, xj1 = _turn(rot[code, 0], rot[code, 1], xj0, xj1)
-                    xj0 += shift[code, 0]
-                    xj1 += shift[code, 1]
-                    xj2 += shift[code, 2]
+            xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
             d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
             rj = radius[j]
             gap = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - ri - rj

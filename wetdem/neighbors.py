@@ -11,7 +11,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
-from .state import NO_IMAGE, ROTATE_BACK, ROTATE_ON
+from .state import NO_IMAGE, ROTATE_BACK, ROTATE_ON, image_position
 
 Grid = namedtuple("Grid", [
     "cell_start",   # (cap + 1,) int64, CSR offsets of the cells
@@ -376,11 +376,7 @@ def drop_unbridged(nl, pos, radius, cut, shift, rot, chunk_kept):
             for k in range(lo, hi):
                 j = partner[k]
                 if bridge[k] <= 0.0:
-                    xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
-                    if shift is not None and image[k] != NO_IMAGE:
-                        cr, sr = rot[image[k], 0], rot[image[k], 1]
-                        xj0, xj1 = cr * xj0 - sr * xj1 + shift[image[k], 0], sr * xj0 + cr * xj1 + shift[image[k], 1]
-                        xj2 += shift[image[k], 2]
+                    xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
                     d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
                     outer = radius[i] + radius[j] + cut
                     if d0 * d0 + d1 * d1 + d2 * d2 >= outer * outer:

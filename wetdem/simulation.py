@@ -19,6 +19,7 @@ from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
 from .species import pair_tables, shortest_contact_time
 from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
+from .threads import choose_threads
 
 
 class ParticleView:
@@ -151,19 +152,6 @@ def _initial_particles(scene, species_index, state=None):
         spc = np.array([species_index[s] for s in names], np.int32)
     spc[carrier >= 0] = species_index[geo["wall_species"] or first]
     return pos, radii, vel, omega, spc, carrier, history
-
-
-PARTICLES_PER_THREAD = 10_000
-
-
-def choose_threads(requested, n_particles):
-    """Threads for a run: the requested count (capped at the cores), or with 0 ("auto") one thread per
-    10 000 particles up to all cores — below that a parallel region costs more in thread wake-ups than it
-    saves, and on a loaded machine far more."""
-    cores = numba.config.NUMBA_NUM_THREADS
-    if requested:
-        return min(requested, cores)
-    return max(1, min(cores, n_particles // PARTICLES_PER_THREAD))
 
 
 class Simulation:

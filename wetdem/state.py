@@ -6,6 +6,7 @@ order back to the user's particle numbering (``sim.particles`` always shows the 
 from collections import namedtuple
 
 import numpy as np
+from numba import njit
 
 Particles = namedtuple("Particles", [
     "pos",            # (N, 3) m, centres
@@ -75,6 +76,19 @@ NO_IMAGE = 13
 # angular-periodic sector: j's image is j rotated by −α (ROTATE_BACK) or +α (ROTATE_ON) about the z axis
 ROTATE_BACK = 12
 ROTATE_ON = 14
+
+
+@njit(cache=True, inline="always")
+def image_position(pos, j, code, shift, rot):
+    """Centre [m] of particle j's periodic image of code ``code``: x_j' = R x_j + t, R the turn about the
+    z axis with cosine and sine rot[code], t = shift[code]; x_j itself for NO_IMAGE or without periodic
+    images (``shift`` None). (The force pass writes this out itself, since it also turns j's velocity and
+    spin and skips the turn of a box image.)"""
+    x0, x1, x2 = pos[j, 0], pos[j, 1], pos[j, 2]
+    if shift is None or code == NO_IMAGE:
+        return x0, x1, x2
+    c, s = rot[code, 0], rot[code, 1]
+    return c * x0 - s * x1 + shift[code, 0], s * x0 + c * x1 + shift[code, 1], x2 + shift[code, 2]
 
 
 def inverse_image(code):
