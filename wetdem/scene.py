@@ -95,7 +95,7 @@ SCHEMA = Table({
         "gravity": Key("vec3", "m/s^2", "gravitational acceleration", [0.0, 0.0, -9.81]),
         "output_interval": Key("float", "s", "interval of series.nc rows", 1e-3, positive=True),
         "seed": Key("int", "1", "random seed (generation, jitter)", 1, low=0),
-        "threads": Key("int", "1", "numba threads; 0 = auto (one per 10 000 particles, up to all cores)", 0,
+        "threads": Key("int", "1", "numba threads; 0 = auto (one per 500 particles, up to all cores)", 0,
                        low=0),
         "skin": Key("float", "m", "Verlet skin; auto = 0.1 mean diameter", "auto", positive=True, auto=True),
         "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0),

@@ -1,13 +1,14 @@
 """Thread count of a run and numba's threading layer."""
 import numba
 
-PARTICLES_PER_THREAD = 10_000
+PARTICLES_PER_THREAD = 500
 
 
 def choose_threads(requested, n_particles):
     """Threads for a run: the requested count (capped at the cores), or with 0 ("auto") one thread per
-    10 000 particles up to all cores — below that a parallel region costs more in thread wake-ups than it
-    saves, and on a loaded machine far more."""
+    500 particles up to all cores. On this project's machine (OpenMP layer) 1 000 particles already run
+    1.67× faster on two threads than on one (benchmark packing, A B A B); with numba's TBB layer, which
+    wakes its workers for every parallel region, 5 000 particles gained only 1.08×."""
     cores = numba.config.NUMBA_NUM_THREADS
     if requested:
         return min(requested, cores)
