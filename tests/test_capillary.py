@@ -285,7 +285,7 @@ def test_registries():
 def test_engine_bridge_force_agrees_with_the_law(model):
     """The engine's shortcut for touching bridges (C R where the overlap rule makes the force independent
     of V) gives the law's value for every dialect, overlap rule, volume and gap, walls included."""
-    from wetdem.engine import _bridge_force, _law
+    from wetdem.engine import _bridge_force, _law, _touching_bridge_force
     from wetdem.liquid import CONTACT_COEFF, CONVENTION, GAMMA as L_GAMMA, MODEL, N_LINT, N_LPAR, OVERLAP, \
         SOULIE_EFFECTIVE, THETA
     th = math.radians(15.0)
@@ -306,7 +306,8 @@ def test_engine_bridge_force_agrees_with_the_law(model):
                 for V in (1e-12, 3e-11, 2e-10):
                     for s in (-2e-5, -1e-9, 0.0, 3e-6):
                         expected = cap.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
-                        assert _bridge_force(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
+                        engine = _touching_bridge_force if s < 0.0 else _bridge_force   # as the pair loops
+                        assert engine(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
     assert shortcut > 0 or model not in ("willett-analytic", "lambert")
 
 
