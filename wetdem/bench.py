@@ -90,6 +90,11 @@ def settled_packing(n, cache):
     sim.advance(check)
     while rms_speed(sim.particles.velocities) > SETTLED_RMS_SPEED and sim.time < SETTLE_LONGEST:
         sim.advance(check)
+    if rms_speed(sim.particles.velocities) > SETTLED_RMS_SPEED:
+        import warnings
+        warnings.warn(f"packing of {n}: RMS speed {rms_speed(sim.particles.velocities):.3g} m/s after "
+                      f"{SETTLE_LONGEST} s of settling, above SETTLED_RMS_SPEED = {SETTLED_RMS_SPEED} m/s; "
+                      f"kept as it is", stacklevel=2)
     save_state(path, sim)
     geo = sim.scene["geometry"]
     state = dict(np.load(path))
