@@ -284,7 +284,8 @@ def test_registries():
 @pytest.mark.parametrize("model", MODELS)
 def test_engine_bridge_force_agrees_with_the_law(model):
     """The engine's shortcut for touching bridges (C R where the overlap rule makes the force independent
-    of V) gives the law's value for every dialect, overlap rule, volume and gap, walls included."""
+    of V) gives the law's value for every dialect, overlap rule, volume and gap, walls included (the
+    pair loop's own use of C is checked by test_pair_loop_applies_the_law)."""
     from wetdem.engine import _bridge_force, _law, _touching_bridge_force
     from wetdem.liquid import CONTACT_COEFF, CONVENTION, GAMMA as L_GAMMA, MODEL, N_LINT, N_LPAR, OVERLAP, \
         SOULIE_EFFECTIVE, THETA
@@ -306,9 +307,41 @@ def test_engine_bridge_force_agrees_with_the_law(model):
                 for V in (1e-12, 3e-11, 2e-10):
                     for s in (-2e-5, -1e-9, 0.0, 3e-6):
                         expected = cap.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
-                        engine = _touching_bridge_force if s < 0.0 else _bridge_force   # as the pair loops
+                        engine = _touching_bridge_force if s < 0.0 else _bridge_force   # as the wall loop
                         assert engine(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
     assert shortcut > 0 or model not in ("willett-analytic", "lambert")
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_pair_loop_applies_the_law(model):
+    """The force pass puts the law's bridge force on a bridged pair, touching (its C R shortcut or the
+    law out of line, by overlap rule) and stretched (the law out of line), for every dialect: the force
+    on particle 0 with the bridge less the force without it is the public law at that gap, and the
+    pair's forces cancel."""
+    import wetdem
+    V, ra, rb, thd = 2e-11, 1.2e-3, 0.9e-3, 20.0
+    stretched = 0.4 * (1 + math.radians(thd) / 2) * V ** (1 / 3)     # 0.4 s_c (Lian)
+    for d in DIALECTS:
+        sims = {}
+        for liquid in ({"mode": "none"}, {"mode": "fixed", "bridge_volume": V, "model": model, "dialect": d,
+                                          "contact_angle_deg": thd, "surface_tension": GAMMA}):
+            scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
+                     "material": {"friction": 0.0}, "liquid": liquid,
+                     "particles": {"positions": [[0, 0, 0], [ra + rb - 1e-7, 0, 0]], "radii": [ra, rb]}}
+            sims[liquid["mode"]] = sim = wetdem.Simulation(scene)
+            sim.advance(1)                     # first contact: the bridge forms
+        assert sims["fixed"].n_bridges() == 1
+        for gap in (-3e-6, stretched):
+            force = {}
+            for mode, sim in sims.items():
+                sim.particles.velocities = np.zeros((2, 3))
+                sim.particles.positions = np.array([[0, 0, 0], [ra + rb + gap, 0, 0]])   # forces at this gap
+                force[mode] = sim.particles.forces
+            expected = cap.force(model, gap, V, ra, rb, GAMMA, thd, dialect=d)
+            pull = force["fixed"][0, 0] - force["none"][0, 0]
+            assert pull == pytest.approx(expected, rel=1e-12, abs=1e-18), (d, gap)
+            np.testing.assert_array_equal(force["fixed"][1], -force["fixed"][0])
+        assert sims["fixed"].n_bridges() == 1
 
 
 @pytest.mark.parametrize("model", MODELS)

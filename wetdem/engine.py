@@ -12,7 +12,7 @@ import math
 
 from numba import njit, prange
 
-from .capillary import capillary_force, effective_radius, rupture_gap_capped
+from .capillary import MODEL_NONE, capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
@@ -21,7 +21,7 @@ from .liquid import (BREAK, CAP_RATIO, CONTACT_COEFF, CONVENTION, FORM, GAMMA, M
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
-from .state import NO_IMAGE
+from .state import NO_IMAGE, image_position
 
 # params layout (float64 array)
 DT, GX, GY, GZ, SKIN, REACH, CELL, TENSION, FRICTION, ROTATE, SORT_INTERVAL = range(11)
@@ -60,7 +60,8 @@ def _bridge_force(ri, rj, gap, volume, law):
 @njit(cache=True, inline="always")
 def _touching_bridge_force(ri, rj, gap, volume, law):
     """Force [N] of a bridge between overlapping particles (gap < 0): C R where the overlap rule makes it
-    V-independent (``capillary.contact_force_coefficient``, one product), else the law out of line."""
+    V-independent (``capillary.contact_force_coefficient``, one product), else the law out of line. The
+    wall loop calls it; the pair loop writes the C R product out and leaves the law to ``_bridges_of``."""
     contact = law[8]
     if contact > 0.0:
         return contact * effective_radius(ri, rj, law[2])
@@ -77,21 +78,141 @@ def _rupture_gap(ri, rj, volume, law):
 
 @njit(cache=True)
 def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
-                tension, friction, shift, rot, bridge, event, found, chunk, lpar, lint):
-    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j);
-    in a wet scene the pairs it flags for the event pass go into found[chunk] (returns how many).
+                tension, friction, shift, rot, bridge, event, pending, lpar, lint):
+    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
+    A periodic image of j is x_j' = R x_j + t (R about the z axis; a translation t in a box, a rotation
+    by ±α across a sector seam): the pair is evaluated with j's position, velocity and spin in that
+    image, and j receives the reaction turned back, −Rᵀ F. In a wet scene, touching bridges with a
+    constant C are done here too; the particles whose pairs hold other bridge work (``_bridges_of``)
+    are listed in pending[i0:] (returns how many).
 
-    Plain array arguments, no tuples, inside the loop: numba reference-counts every array taken out of a
-    tuple, which would cost an atomic operation per access."""
+    The particle loop is written out here and holds no tuple of arrays and no call. numba reference-
+    counts every array taken out of a tuple, and the arrays passed into an inlined per-particle
+    function: its 18 increments and decrements (atomic operations) per particle cost a third of the dry
+    loop, when LLVM did not happen to prune them. A call, even one rarely made, keeps its ~70 array
+    fields live through the loop, which made the wet loop half again as slow as the dry one."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
     law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
     if lpar is not None:
         law = _law(lpar, lint)
-    events = 0
+    contact, convention = law[8], law[2]
+    general = contact == 0.0 and law[0] != MODEL_NONE     # touching bridges need the law itself
+    listed = 0
     for i in range(i0, i1):
-        events += _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t,
-                               gn_t, gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, found,
-                               chunk, events, law)
+        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
+        wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
+        si = species[i]
+        deferred = 0        # pairs with bridge work for _bridges_of
+        for k in range(start[i], start[i + 1]):
+            j = partner[k]
+            xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
+            turned = False
+            cr, sr = 1.0, 0.0
+            if shift is not None:
+                code = image[k]
+                if code != NO_IMAGE:
+                    cr, sr = rot[code, 0], rot[code, 1]
+                    turned = sr != 0.0
+                    if turned:
+                        xj0, xj1 = _turn(cr, sr, xj0, xj1)
+                    xj0 += shift[code, 0]
+                    xj1 += shift[code, 1]
+                    xj2 += shift[code, 2]
+            d0 = x0 - xj0
+            d1 = x1 - xj1
+            d2 = x2 - xj2
+            dist2 = d0 * d0 + d1 * d1 + d2 * d2
+            rsum = ri + radius[j]
+            if dist2 >= rsum * rsum:
+                if touch[k]:
+                    touch[k] = 0
+                    if friction:
+                        xi[k, 0] = 0.0
+                        xi[k, 1] = 0.0
+                        xi[k, 2] = 0.0
+                if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
+                    deferred += 1            # a stretched bridge
+                continue
+            dist = math.sqrt(dist2)
+            inv = 1.0 / dist
+            n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
+            overlap = rsum - dist
+            ai = ri - 0.5 * overlap
+            aj = radius[j] - 0.5 * overlap
+            vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
+            wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
+            if turned:
+                vj0, vj1 = _turn(cr, sr, vj0, vj1)
+                wj0, wj1 = _turn(cr, sr, wj0, wj1)
+            s0 = ai * wi0 + aj * wj0
+            s1 = ai * wi1 + aj * wj1
+            s2 = ai * wi2 + aj * wj2
+            # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
+            c0 = vi0 - vj0 - (s1 * n2 - s2 * n1)
+            c1 = vi1 - vj1 - (s2 * n0 - s0 * n2)
+            c2 = vi2 - vj2 - (s0 * n1 - s1 * n0)
+            vn = c0 * n0 + c1 * n1 + c2 * n2
+            sj = species[j]
+            fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
+            F0, F1, F2 = fn * n0, fn * n1, fn * n2
+            if bridge is not None:
+                volume = bridge[k]
+                if volume > 0.0:
+                    if contact > 0.0:        # C R (as _touching_bridge_force)
+                        fc = contact * effective_radius(ri, radius[j], convention)
+                        F0 -= fc * n0
+                        F1 -= fc * n1
+                        F2 -= fc * n2
+                    elif general:
+                        deferred += 1
+                elif not touch[k]:
+                    event[k] = FORM
+                    deferred += 1
+            touch[k] = 1
+            if friction:
+                t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt,
+                                            kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], abs(fn))
+                F0 += t0
+                F1 += t1
+                F2 += t2
+                # torque on i: (−a_i n̂) × f_t ; on j: (a_j n̂) × (−f_t)
+                m0 = n1 * t2 - n2 * t1
+                m1 = n2 * t0 - n0 * t2
+                m2 = n0 * t1 - n1 * t0
+                tq[i, 0] -= ai * m0
+                tq[i, 1] -= ai * m1
+                tq[i, 2] -= ai * m2
+                if turned:
+                    m0, m1 = _turn(cr, -sr, m0, m1)
+                tq[j, 0] -= aj * m0
+                tq[j, 1] -= aj * m1
+                tq[j, 2] -= aj * m2
+            f[i, 0] += F0
+            f[i, 1] += F1
+            f[i, 2] += F2
+            if turned:
+                F0, F1 = _turn(cr, -sr, F0, F1)
+            f[j, 0] -= F0
+            f[j, 1] -= F1
+            f[j, 2] -= F2
+        if pending is not None and deferred > 0:
+            pending[i0 + listed] = i
+            listed += 1
+    return listed
+
+
+@njit(cache=True)
+def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
+                  found, chunk, lpar, lint):
+    """The bridge work of the ``listed`` particles pending[i0:] (``_bridges_of``), in particle order;
+    returns the number of pairs flagged for the event pass (listed in found[chunk])."""
+    law = _law(lpar, lint)
+    events = 0
+    for p in range(i0, i0 + listed):
+        events += _bridges_of(pending[p], pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
+                              found, chunk, events, law)
     return events
 
 
@@ -102,133 +223,48 @@ def _turn(c, s, x, y):
 
 
 @njit(cache=True)
-def _stretched_bridge(i, j, k, d0, d1, d2, dist2, ri, rj, volume, law, f, cr, sr, turned):
-    """A bridge between separated particles (centre offset d = x_i − x_j'): True when its gap has reached
-    the rupture distance s_c(V), else its attraction goes into f[i] and (turned back) f[j]. Kept out of
-    line: few pairs are stretched bridges, and the pair loop stays small without this code."""
-    dist = math.sqrt(dist2)
-    gap = dist - ri - rj
-    if gap >= _rupture_gap(ri, rj, volume, law):
-        return True
-    fc = _bridge_force(ri, rj, gap, volume, law) / dist
-    f[i, 0] -= fc * d0
-    f[i, 1] -= fc * d1
-    f[i, 2] -= fc * d2
-    g0, g1 = fc * d0, fc * d1
-    if turned:
-        g0, g1 = _turn(cr, -sr, g0, g1)
-    f[j, 0] += g0
-    f[j, 1] += g1
-    f[j, 2] += fc * d2
-    return False
-
-
-@njit(cache=True, inline="always")
-def _pair_forces(i, pos, vel, omega, radius, species, start, partner, image, touch, xi, kn_t, kt_t, gn_t,
-                 gt_t, mu_t, f, tq, dt, tension, friction, shift, rot, bridge, event, found, chunk, flagged,
-                 law):
-    """Forces of particle i's pairs. A periodic image of j is x_j' = R x_j + t (R about the z axis; a
-    translation t in a box, a rotation by ±α across a sector seam): the pair is evaluated with j's
-    position, velocity and spin in that image, and j receives the reaction turned back, −Rᵀ F."""
+def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event, found, chunk, flagged,
+                law):
+    """The bridge work of particle i's pairs that the pair loop only counts, done here in pair order so
+    that the pair loop itself holds no call: the formations it marked are listed in found[chunk] (from
+    position ``flagged``); a stretched bridge (gap s > 0) ruptures once s ≥ s_c(V), else its attraction
+    goes into f[i] and, turned back, f[j]; a touching bridge (s < 0) whose force has no constant C (see
+    ``_touching_bridge_force``) gets the law's value at s. Returns the number of pairs listed."""
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
-    vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
-    wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
-    si = species[i]
+    general = law[8] == 0.0 and law[0] != MODEL_NONE
     events = 0
     for k in range(start[i], start[i + 1]):
+        if event[k] == FORM:
+            flag_event(found, chunk, flagged + events, i, k)
+            events += 1
+            continue
+        volume = bridge[k]
+        if volume <= 0.0 or event[k] == BREAK or (touch[k] and not general):
+            continue
         j = partner[k]
-        xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
-        turned = False
-        cr, sr = 1.0, 0.0
-        if shift is not None:
-            code = image[k]
-            if code != NO_IMAGE:
-                cr, sr = rot[code, 0], rot[code, 1]
-                turned = sr != 0.0
-                if turned:
-                    xj0, xj1 = _turn(cr, sr, xj0, xj1)
-                xj0 += shift[code, 0]
-                xj1 += shift[code, 1]
-                xj2 += shift[code, 2]
+        rj = radius[j]
+        xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
         d0 = x0 - xj0
         d1 = x1 - xj1
         d2 = x2 - xj2
-        dist2 = d0 * d0 + d1 * d1 + d2 * d2
-        rsum = ri + radius[j]
-        if dist2 >= rsum * rsum:
-            if touch[k]:
-                touch[k] = 0
-                if friction:
-                    xi[k, 0] = 0.0
-                    xi[k, 1] = 0.0
-                    xi[k, 2] = 0.0
-            if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
-                if _stretched_bridge(i, j, k, d0, d1, d2, dist2, ri, radius[j], bridge[k], law, f, cr, sr, turned):
-                    event[k] = BREAK
-                    flag_event(found, chunk, flagged + events, i, k)
-                    events += 1
+        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        gap = dist - (ri + rj)
+        if not touch[k] and gap >= _rupture_gap(ri, rj, volume, law):
+            event[k] = BREAK
+            flag_event(found, chunk, flagged + events, i, k)
+            events += 1
             continue
-        dist = math.sqrt(dist2)
-        inv = 1.0 / dist
-        n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
-        overlap = rsum - dist
-        ai = ri - 0.5 * overlap
-        aj = radius[j] - 0.5 * overlap
-        vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
-        wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
-        if turned:
-            vj0, vj1 = _turn(cr, sr, vj0, vj1)
-            wj0, wj1 = _turn(cr, sr, wj0, wj1)
-        s0 = ai * wi0 + aj * wj0
-        s1 = ai * wi1 + aj * wj1
-        s2 = ai * wi2 + aj * wj2
-        # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
-        c0 = vi0 - vj0 - (s1 * n2 - s2 * n1)
-        c1 = vi1 - vj1 - (s2 * n0 - s0 * n2)
-        c2 = vi2 - vj2 - (s0 * n1 - s1 * n0)
-        vn = c0 * n0 + c1 * n1 + c2 * n2
-        sj = species[j]
-        fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
-        F0, F1, F2 = fn * n0, fn * n1, fn * n2
-        if bridge is not None:
-            volume = bridge[k]
-            if volume > 0.0:
-                fc = _touching_bridge_force(ri, radius[j], -overlap, volume, law)
-                F0 -= fc * n0
-                F1 -= fc * n1
-                F2 -= fc * n2
-            elif not touch[k]:
-                event[k] = FORM
-                flag_event(found, chunk, flagged + events, i, k)
-                events += 1
-        touch[k] = 1
-        if friction:
-            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt,
-                                        kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], abs(fn))
-            F0 += t0
-            F1 += t1
-            F2 += t2
-            # torque on i: (−a_i n̂) × f_t ; on j: (a_j n̂) × (−f_t)
-            m0 = n1 * t2 - n2 * t1
-            m1 = n2 * t0 - n0 * t2
-            m2 = n0 * t1 - n1 * t0
-            tq[i, 0] -= ai * m0
-            tq[i, 1] -= ai * m1
-            tq[i, 2] -= ai * m2
-            if turned:
-                m0, m1 = _turn(cr, -sr, m0, m1)
-            tq[j, 0] -= aj * m0
-            tq[j, 1] -= aj * m1
-            tq[j, 2] -= aj * m2
-        f[i, 0] += F0
-        f[i, 1] += F1
-        f[i, 2] += F2
-        if turned:
-            F0, F1 = _turn(cr, -sr, F0, F1)
-        f[j, 0] -= F0
-        f[j, 1] -= F1
-        f[j, 2] -= F2
+        fc = _bridge_force(ri, rj, gap, volume, law) / dist
+        f[i, 0] -= fc * d0
+        f[i, 1] -= fc * d1
+        f[i, 2] -= fc * d2
+        g0, g1 = fc * d0, fc * d1
+        if shift is not None and image[k] != NO_IMAGE:
+            g0, g1 = _turn(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+        f[j, 0] += g0
+        f[j, 1] += g1
+        f[j, 2] += fc * d2
     return events
 
 
@@ -323,8 +359,8 @@ def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wa
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, lpar, lint, counts, wall_bridge,
-               wall_event):
+def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, pending, lpar, lint, counts,
+               wall_bridge, wall_event):
     """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]; in a wet scene
     (the liquid arguments are not None) also capillary forces, with the pair and wall formations and
     ruptures found by chunk c counted in counts[c] and its flagged pairs listed in found[c]."""
@@ -341,9 +377,13 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, lpa
         _zero_rows(f, rows[c, 0], rows[c, 1])
         if friction:
             _zero_rows(tq, rows[c, 0], rows[c, 1])
-        pair_events = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner,
-                                  image, touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event,
-                                  found, c, lpar, lint)
+        listed = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
+                             touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, pending, lpar,
+                             lint)
+        pair_events = 0
+        if pending is not None and listed > 0:
+            pair_events = _bridge_range(bounds[c], listed, pending, pos, radius, start, partner, image, touch, f,
+                                        shift, rot, bridge, event, found, c, lpar, lint)
         wall_events = 0
         if walls is not None:
             wall_events = _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
@@ -546,10 +586,10 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
 def forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid):
     """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
     if liquid is None:
-        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None, None)
+        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None, None, None)
     else:
-        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.found, liquid.lpar,
-                   liquid.lint, liquid.counts, liquid.wall_bridge, liquid.wall_event)
+        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.found, liquid.pending,
+                   liquid.lpar, liquid.lint, liquid.counts, liquid.wall_bridge, liquid.wall_event)
         if liquid.counts.sum() > 0:
             event_pass(P.radius, NL, liquid, False)
 

@@ -43,6 +43,8 @@ Liquid = namedtuple("Liquid", [
     "lint",          # int64 switches, indices below
     "counts",        # (C, 2) int64, events found by each force chunk in this step: pairs, walls
     "found",         # (C, L, 2) int64, (i, k) of the first L pairs each force chunk flagged, in pair order
+    "pending",       # (N,) int64 scratch of the force pass: particles with bridge work left after the pair
+                     #   loop (stretched bridges, formations, the law at contact), chunk c's from bounds[c]
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
     "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 unless liquid.wet_walls)
@@ -120,7 +122,7 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     walls = n_walls if table["wet_walls"] else 0
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
-                  found=np.zeros((n_chunks, listed, 2), np.int64),
+                  found=np.zeros((n_chunks, listed, 2), np.int64), pending=np.zeros(n, np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))

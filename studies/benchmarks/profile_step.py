@@ -67,8 +67,9 @@ def replica_steps(sim, n_steps, fields=None):
     half_skin = 0.5 * params[engine.SKIN]
     spent = dict(kick_drift=0.0, build=0.0, force=0.0, event=0.0, kick=0.0, fields=0.0)
     builds = events = 0
-    liquid_args = (None,) * 8 if liquid is None else (NL.bridge, NL.event, liquid.found, liquid.lpar, liquid.lint,
-                                                      liquid.counts, liquid.wall_bridge, liquid.wall_event)
+    liquid_args = (None,) * 9 if liquid is None else (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar,
+                                                      liquid.lint, liquid.counts, liquid.wall_bridge,
+                                                      liquid.wall_event)
     for _ in range(n_steps):
         t0 = time.perf_counter()
         engine.kick(P, F, params, True, disp, walls)

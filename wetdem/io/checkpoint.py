@@ -33,7 +33,7 @@ FORMAT = "wetdem-checkpoint"
 VERSION = 1
 
 # derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
-_SKIP = {"liquid": ("lpar", "lint", "counts", "found"), "F": ("rows",)}
+_SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending"), "F": ("rows",)}
 
 
 def _groups(sim):
