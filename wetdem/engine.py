@@ -394,10 +394,12 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, pen
 
 
 @njit(cache=True, parallel=True)
-def kick(P, F, params, drift, max_disp2, walls):
-    """Half kick v += ½Δt (F/m + g) (and ω += ½Δt τ/I); with ``drift`` also x += Δt v (a fixed particle
-    with a carrier wall moves rigidly with it instead), recording each chunk's largest squared
-    displacement since the last neighbour build in ``max_disp2``."""
+def kick(P, F, params, halves, drift, max_disp2, walls):
+    """``halves`` (1 or 2) half kicks v += ½Δt (F/m + g) (and ω += ½Δt τ/I), one after the other: two
+    are a step's closing half kick and the next step's opening one, in one pass over the particles and
+    with the same bits as two passes. With ``drift`` then x += Δt v (a fixed particle with a carrier wall
+    moves rigidly with it instead), recording each chunk's largest squared displacement since the last
+    neighbour build in ``max_disp2``."""
     h = 0.5 * params[DT]
     dt = params[DT]
     g0, g1, g2 = params[GX], params[GY], params[GZ]
@@ -420,9 +422,10 @@ def kick(P, F, params, drift, max_disp2, walls):
                         f0 += force[b, i, 0]
                         f1 += force[b, i, 1]
                         f2 += force[b, i, 2]
-                vel[i, 0] += h * (f0 * im + g0)
-                vel[i, 1] += h * (f1 * im + g1)
-                vel[i, 2] += h * (f2 * im + g2)
+                for _ in range(halves):
+                    vel[i, 0] += h * (f0 * im + g0)
+                    vel[i, 1] += h * (f1 * im + g1)
+                    vel[i, 2] += h * (f2 * im + g2)
                 if rotate:
                     ii = inv_inertia[i]
                     t0 = 0.0
@@ -433,9 +436,10 @@ def kick(P, F, params, drift, max_disp2, walls):
                             t0 += torque[b, i, 0]
                             t1 += torque[b, i, 1]
                             t2 += torque[b, i, 2]
-                    omega[i, 0] += h * t0 * ii
-                    omega[i, 1] += h * t1 * ii
-                    omega[i, 2] += h * t2 * ii
+                    for _ in range(halves):
+                        omega[i, 0] += h * t0 * ii
+                        omega[i, 1] += h * t1 * ii
+                        omega[i, 2] += h * t2 * ii
             if drift:
                 if walls is not None and im == 0.0 and carrier[i] >= 0:
                     carry_with_wall(walls, carrier[i], pos, vel, omega, i, dt)
@@ -601,9 +605,11 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
     half_skin = 0.5 * params[SKIN]
     for step in range(n_steps):
-        rebuild_now = pending and step == 0
-        if not rebuild_now:
-            kick(P, F, params, True, max_disp2, walls)
+        if pending and step == 0:
+            rebuild_now = True
+        else:
+            if step == 0:
+                kick(P, F, params, 1, True, max_disp2, walls)
             moved = math.sqrt(max_disp2.max())
             if walls is not None:
                 moved += move_walls(walls, params[DT])
@@ -613,7 +619,10 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
             if status != OK:
                 return step, status
         forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid)
-        kick(P, F, params, False, max_disp2, walls)
+        if step + 1 < n_steps:      # this step's closing half kick, the next step's opening one and its drift
+            kick(P, F, params, 2, True, max_disp2, walls)
+        else:
+            kick(P, F, params, 1, False, max_disp2, walls)
         counters[STEPS] += 1
     return n_steps, OK
 

@@ -72,7 +72,7 @@ def replica_steps(sim, n_steps, fields=None):
                                                       liquid.wall_event)
     for _ in range(n_steps):
         t0 = time.perf_counter()
-        engine.kick(P, F, params, True, disp, walls)
+        engine.kick(P, F, params, 1, True, disp, walls)
         moved = np.sqrt(disp.max())
         if walls is not None:
             moved += engine.move_walls(walls, params[engine.DT])
@@ -95,7 +95,7 @@ def replica_steps(sim, n_steps, fields=None):
             t3 = time.perf_counter()
             spent["event"] += t3 - t2
             t2 = t3
-        engine.kick(P, F, params, False, disp, walls)
+        engine.kick(P, F, params, 1, False, disp, walls)
         t3 = time.perf_counter()
         spent["kick"] += t3 - t2
         counters[engine.STEPS] += 1
