@@ -143,6 +143,8 @@ def _memory_bytes(sim):
     arrays = list(sim.P) + list(sim.F) + list(sim.NL) + list(sim.NS) + list(sim.grid) + list(sim.scratch)
     if sim.walls is not None:
         arrays += list(sim.walls)
+    if sim.liquid is not None:
+        arrays += list(sim.liquid)
     return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
 
 
