@@ -271,90 +271,84 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
 @njit(cache=True)
 def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
                 wall_event, lpar, lint):
-    """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall)."""
+    """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall).
+    Written out in the particle loop, like the pair loop: a call per particle near a wall cost 170 ns
+    there (its array arguments' reference counts), 8 % of the force pass on the 5 000 packing, all of it
+    in the bottom chunk."""
     kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
     velocity, spin, wall_species, near, touch, xi = (walls.velocity, walls.spin, walls.species, walls.near,
                                                      walls.touch, walls.xi)
     span = walls.span
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
-    events = 0
-    for i in range(i0, i1):
-        if near[i] != 0:
-            events += _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside,
-                                   span, velocity, spin, wall_species, near, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq,
-                                   dt, tension, friction, wall_bridge, wall_event, lpar, lint)
-    return events
-
-
-@njit(cache=True)
-def _wall_forces(i, pos, vel, omega, radius, species, kind, point, direction, wall_radius, inside, span, velocity,
-                 spin, wall_species, near_mask, touch, xi, kn_t, kt_t, gn_t, gt_t, mu_t, f, tq, dt, tension,
-                 friction, wall_bridge, wall_event, lpar, lint):
-    x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
-    ri = radius[i]
-    si = species[i]
-    near = near_mask[i]
-    events = 0
     wet = False
     if wall_bridge is not None:
         wet = wall_bridge.shape[1] > 0
-    for w in range(kind.shape[0]):
-        if not (near >> w) & 1:
+    events = 0
+    for i in range(i0, i1):
+        near_i = near[i]
+        if near_i == 0:
             continue
-        dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, span, w, x0, x1, x2)
-        overlap = ri - dist
-        if overlap <= 0.0:
-            if touch[i, w]:
-                touch[i, w] = 0
-                xi[i, w, 0] = 0.0
-                xi[i, w, 1] = 0.0
-                xi[i, w, 2] = 0.0
+        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        si = species[i]
+        for w in range(kind.shape[0]):
+            if not (near_i >> w) & 1:
+                continue
+            dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, span, w, x0, x1, x2)
+            overlap = ri - dist
+            if overlap <= 0.0:
+                if touch[i, w]:
+                    touch[i, w] = 0
+                    xi[i, w, 0] = 0.0
+                    xi[i, w, 1] = 0.0
+                    xi[i, w, 2] = 0.0
+                if wet:
+                    volume = wall_bridge[i, w]
+                    if volume > 0.0 and wall_event[i, w] != BREAK:
+                        if -overlap >= _rupture_gap(ri, math.inf, volume, _law(lpar, lint)):
+                            wall_event[i, w] = BREAK
+                            events += 1
+                        else:
+                            fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
+                            f[i, 0] -= fc * n0
+                            f[i, 1] -= fc * n1
+                            f[i, 2] -= fc * n2
+                continue
+            a = ri - overlap
+            u0, u1, u2 = wall_surface_velocity(point, direction, velocity, spin, w, x0 - a * n0, x1 - a * n1,
+                                               x2 - a * n2)
+            w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
+            # v_c = v_i + ω_i × (−a n̂) − v_wall(c)
+            c0 = vel[i, 0] - a * (w1 * n2 - w2 * n1) - u0
+            c1 = vel[i, 1] - a * (w2 * n0 - w0 * n2) - u1
+            c2 = vel[i, 2] - a * (w0 * n1 - w1 * n0) - u2
+            vn = c0 * n0 + c1 * n1 + c2 * n2
+            sw = wall_species[w]
+            fn = linear_spring_dashpot(overlap, vn, kn_t[si, sw], gn_t[si, sw], tension)
+            F0, F1, F2 = fn * n0, fn * n1, fn * n2
             if wet:
                 volume = wall_bridge[i, w]
-                if volume > 0.0 and wall_event[i, w] != BREAK:
-                    if -overlap >= _rupture_gap(ri, math.inf, volume, _law(lpar, lint)):
-                        wall_event[i, w] = BREAK
-                        events += 1
-                    else:
-                        fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
-                        f[i, 0] -= fc * n0
-                        f[i, 1] -= fc * n1
-                        f[i, 2] -= fc * n2
-            continue
-        a = ri - overlap
-        u0, u1, u2 = wall_surface_velocity(point, direction, velocity, spin, w, x0 - a * n0, x1 - a * n1, x2 - a * n2)
-        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
-        # v_c = v_i + ω_i × (−a n̂) − v_wall(c)
-        c0 = vel[i, 0] - a * (w1 * n2 - w2 * n1) - u0
-        c1 = vel[i, 1] - a * (w2 * n0 - w0 * n2) - u1
-        c2 = vel[i, 2] - a * (w0 * n1 - w1 * n0) - u2
-        vn = c0 * n0 + c1 * n1 + c2 * n2
-        sw = wall_species[w]
-        fn = linear_spring_dashpot(overlap, vn, kn_t[si, sw], gn_t[si, sw], tension)
-        F0, F1, F2 = fn * n0, fn * n1, fn * n2
-        if wet:
-            volume = wall_bridge[i, w]
-            if volume > 0.0:
-                fc = _touching_bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
-                F0 -= fc * n0
-                F1 -= fc * n1
-                F2 -= fc * n2
-            elif not touch[i, w]:
-                wall_event[i, w] = FORM
-                events += 1
-        touch[i, w] = 1
-        if friction:
-            t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i], w,
-                                        dt, kt_t[si, sw], gt_t[si, sw], mu_t[si, sw], abs(fn))
-            F0 += t0
-            F1 += t1
-            F2 += t2
-            tq[i, 0] -= a * (n1 * t2 - n2 * t1)
-            tq[i, 1] -= a * (n2 * t0 - n0 * t2)
-            tq[i, 2] -= a * (n0 * t1 - n1 * t0)
-        f[i, 0] += F0
-        f[i, 1] += F1
-        f[i, 2] += F2
+                if volume > 0.0:
+                    fc = _touching_bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
+                    F0 -= fc * n0
+                    F1 -= fc * n1
+                    F2 -= fc * n2
+                elif not touch[i, w]:
+                    wall_event[i, w] = FORM
+                    events += 1
+            touch[i, w] = 1
+            if friction:
+                t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i], w,
+                                            dt, kt_t[si, sw], gt_t[si, sw], mu_t[si, sw], abs(fn))
+                F0 += t0
+                F1 += t1
+                F2 += t2
+                tq[i, 0] -= a * (n1 * t2 - n2 * t1)
+                tq[i, 1] -= a * (n2 * t0 - n0 * t2)
+                tq[i, 2] -= a * (n0 * t1 - n1 * t0)
+            f[i, 0] += F0
+            f[i, 1] += F1
+            f[i, 2] += F2
     return events
 
 
