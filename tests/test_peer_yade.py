@@ -64,3 +64,20 @@ def test_floor_holds_particles_resting_on_it(tmp_path):
     assert res["code"] == "yade" and res["n"] == n_side ** 2 and res["steps"] == 2000
     assert res["wall_contacts"] == n_side ** 2 and res["contacts_per_particle"] == 0
     assert res["particle_steps_per_s"] > 0
+
+
+def test_fixed_bridge_is_the_yade_dialect(tmp_path):
+    """The fixed-volume scene's bridge (ViscElCapMat, 20 nl, Willett analytic), read back from YADE on two
+    separating spheres: force at every gap and rupture distance against wetdem's yade dialect."""
+    from wetdem import capillary
+    peer = _peer()
+    res = peer.check_capillary(workdir=tmp_path)
+    liq, r = res["liquid"], res["radius"]
+    gap, force = res["gap"], res["force"]
+    s_c = capillary.rupture_distance(liq["bridge_volume"], liq["contact_angle_deg"], r, r, dialect="yade")
+    assert len(gap) > 1000 and gap[0] < 1e-6 and gap[-1] > 0.99 * s_c    # the whole bridge, contact to rupture
+    expected = capillary.force("willett-analytic", gap, liq["bridge_volume"], r, r, liq["surface_tension"],
+                               liq["contact_angle_deg"], dialect="yade")
+    assert np.allclose(force, expected, rtol=1e-9, atol=0)
+    # the first step without force lies past s_c (willett-15), the last with force before it
+    assert gap[-1] < s_c <= res["first_gap_without_force"]

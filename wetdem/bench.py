@@ -27,7 +27,16 @@ LIQUID = {
     "fixed": {"mode": "fixed", "bridge_volume": 2e-11},
     # about 10 nl of film per particle, bridges up to 40 nl
     "migration": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11},
+    # the two scenes as the peers run them (studies/benchmarks/peers): YADE's conventions for the fixed
+    # bridges (ViscElCapMat), LIGGGHTS' easo/capillary/viscous (Soulie's law) for the migration
+    "fixed-yade": {"mode": "fixed", "bridge_volume": 2e-11, "dialect": "yade"},
+    "migration-liggghts": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11,
+                           "dialect": "liggghts", "model": "soulie"},
 }
+
+#: the scenes each peer code can run (LIQUID keys): LIGGGHTS' bridges always come from films, and the
+#: Debian YADE has no liquid migration
+PEER_SCENES = {"liggghts": ("none", "migration"), "yade": ("none", "fixed")}
 
 
 def bench_scene(n, start=None, liquid="none"):
@@ -183,25 +192,47 @@ def compile_times():
     return out
 
 
-def _peer(name, packing, steps, threads):
-    """One timed run of a peer code (studies/benchmarks/peers: liggghts, yade) on the same packing."""
+def runs_of_case(liquids, peers):
+    """The runs of one (N, threads) case, in order: wetdem on each scene of ``liquids`` (LIQUID keys),
+    then each peer on each of those scenes it can run (PEER_SCENES), as (code, scene) with code None for
+    wetdem.  Unknown names raise ValueError naming them."""
+    bad = [m for m in liquids if m not in LIQUID]
+    if bad:
+        raise ValueError(f"--liquid: unknown scene(s) {', '.join(bad)}; known: {', '.join(LIQUID)}")
+    bad = [p for p in peers if p not in PEER_SCENES]
+    if bad:
+        raise ValueError(f"--peers: unknown code(s) {', '.join(bad)}; known: {', '.join(PEER_SCENES)}")
+    return [(None, m) for m in liquids] + [(p, m) for p in peers for m in liquids if m in PEER_SCENES[p]]
+
+
+def _peer(name, packing, steps, threads, liquid="none", warmup=200):
+    """One timed run of a peer code (studies/benchmarks/peers: liggghts, yade) on the same packing, dry or
+    with the liquid scene ``liquid`` (one of PEER_SCENES[name])."""
     here = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "studies", "benchmarks", "peers"))
     if here not in sys.path:
         sys.path.insert(0, here)
+    if name not in PEER_SCENES:
+        raise ValueError(f"unknown peer code {name!r}; known: {', '.join(PEER_SCENES)}")
+    if liquid not in PEER_SCENES[name]:
+        raise ValueError(f"{name} does not run the {liquid!r} scene; it runs: {', '.join(PEER_SCENES[name])}")
     if name == "liggghts":
         from liggghts import run_liggghts
-        res = run_liggghts(packing, steps, threads=threads, processors="* * 1")
-    elif name == "yade":
-        from yade import run_yade
-        res = run_yade(packing, steps, threads=threads)
+        res = run_liggghts(packing, steps, threads=threads, processors="* * 1", liquid=liquid, warmup=warmup)
     else:
-        raise ValueError(f"unknown peer code {name!r}; known: liggghts, yade")
-    return dict(code=name, n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
+        from yade import run_yade
+        res = run_yade(packing, steps, threads=threads, liquid=liquid, warmup=warmup)
+    return dict(code=res["code"], n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
                 particle_steps_per_s=res["particle_steps_per_s"], us_per_particle_step=res["us_per_particle_step"])
 
 
+def same_scene_wetdem(code):
+    """The wetdem code name of the scene a peer row ran: liggghts -> wetdem, yade-fixed -> wetdem-fixed."""
+    return "wetdem" + code[code.index("-"):] if "-" in code else "wetdem"
+
+
 def table(results):
-    """Markdown table of the medians per (code, N, threads), with the wetdem/peer ratio."""
+    """Markdown table of the medians per (code, N, threads), with the wetdem/peer ratio on the same scene
+    (wetdem's own conventions) and wet/dry for wetdem's wet scenes."""
     groups = {}
     for r in results:
         groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r)
@@ -210,8 +241,9 @@ def table(results):
              "|---|---|---|---|---|---|---|"]
     for (code, n, th), value in sorted(med.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0] != "wetdem")):
         ratio = ""
-        if not code.startswith("wetdem") and ("wetdem", n, th) in med:
-            ratio = f"{med[('wetdem', n, th)] / value:.2f}"
+        own = same_scene_wetdem(code)
+        if not code.startswith("wetdem") and (own, n, th) in med:
+            ratio = f"{med[(own, n, th)] / value:.2f}"
         elif code.startswith("wetdem-") and ("wetdem", n, th) in med:
             ratio = f"{value / med[('wetdem', n, th)]:.2f} of dry"
         lines.append(f"| {code} | {n} | {th} | {value / 1e6:.2f} M | {1e6 / value:.3f} | {len(groups[(code, n, th)])}"
@@ -224,18 +256,18 @@ def main(args):
     threads = [int(t) for t in args.threads.split(",") if t]
     peers = [p for p in args.peers.split(",") if p]
     liquids = [m for m in args.liquid.split(",") if m]
+    runs = runs_of_case(liquids, peers)
     packings = {n: settled_packing(n, args.cache) for n in sizes}
     results = []
     for rep in range(args.repeats):
         for n in sizes:
             steps = args.steps or max(200, int(4e7 / n))
             for th in threads:
-                runs = [(mode, None) for mode in liquids] + [(p, p) for p in peers]
-                for mode, peer in runs:
+                for peer, mode in runs:
                     if peer is None:
                         r = measure(n, th, steps, packings[n], mode)
                     else:
-                        r = _peer(peer, packings[n], steps, th)
+                        r = _peer(peer, packings[n], steps, th, mode)
                     r["repeat"] = rep
                     results.append(r)
                     print(json.dumps(r), flush=True)

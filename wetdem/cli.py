@@ -78,7 +78,8 @@ def build_parser():
     bench.add_argument("--cache", default=os.path.join("studies", "benchmarks", "out"),
                        help="folder for the settled packings")
     bench.add_argument("--peers", default="", help="also run these codes on the same packings: liggghts, yade")
-    bench.add_argument("--liquid", default="none", help="liquid modes to run: none,fixed,migration")
+    bench.add_argument("--liquid", default="none", help="scenes to run (wetdem.bench.LIQUID): none, fixed, migration, "
+                       "fixed-yade, migration-liggghts; each peer runs those it can")
     bench.add_argument("--compile", action="store_true", help="also measure cold and cached compile time")
     bench.add_argument("--markdown", default="", help="write the table to this markdown file")
     bench.set_defaults(func=cmd_bench)

@@ -12,7 +12,7 @@ import math
 
 from numba import njit, prange
 
-from .capillary import MODEL_NONE, capillary_force, effective_radius, rupture_gap_capped
+from .capillary import MODEL_NONE, OVERLAP_NONE, capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
@@ -69,6 +69,13 @@ def _touching_bridge_force(ri, rj, gap, volume, law):
 
 
 @njit(cache=True, inline="always")
+def _touching_needs_law(law):
+    """Whether a touching bridge's force needs the law itself: a law, an overlap rule that gives a force
+    (not ``none``, YADE's: no force while overlapping) and no constant C (see _touching_bridge_force)."""
+    return law[8] == 0.0 and law[0] != MODEL_NONE and law[1] != OVERLAP_NONE
+
+
+@njit(cache=True, inline="always")
 def _rupture_gap(ri, rj, volume, law):
     """Rupture distance s_c(V_b) [m] of the dialect's criterion (with its cap)."""
     _, _, convention, _, criterion, _, theta, cap, _ = law
@@ -96,7 +103,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     if lpar is not None:
         law = _law(lpar, lint)
     contact, convention = law[8], law[2]
-    general = contact == 0.0 and law[0] != MODEL_NONE     # touching bridges need the law itself
+    general = _touching_needs_law(law)
     listed = 0
     for i in range(i0, i1):
         x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -232,7 +239,7 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
     ``_touching_bridge_force``) gets the law's value at s. Returns the number of pairs listed."""
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
-    general = law[8] == 0.0 and law[0] != MODEL_NONE
+    general = _touching_needs_law(law)
     events = 0
     for k in range(start[i], start[i + 1]):
         if event[k] == FORM:

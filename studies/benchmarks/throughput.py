@@ -25,6 +25,7 @@ ROWS_PATH = [os.path.join(HERE, "throughput.jsonl")]     # --rows replaces it
 DOC = os.path.join(ROOT, "docs", "performance.md")
 WETDEM_PARTICLE_STEPS = 4e7     # timed particle-steps per wetdem and LIGGGHTS run
 YADE_PARTICLE_STEPS = 1e7       # YADE is about 6-9x slower: fewer steps keep its runs near 15 s
+PEER_WARMUP = 200               # untimed steps before a peer's timed run (at most twice the timed ones)
 
 
 def _append(row):
@@ -45,22 +46,21 @@ def _wetdem_run(n, threads, steps, packing, liquid):
 
 
 def run(args):
-    from wetdem.bench import _peer, settled_packing
+    from wetdem.bench import _peer, runs_of_case, settled_packing
     sizes = [int(s) for s in args.sizes.split(",")]
     threads = [int(t) for t in args.threads.split(",")]
-    liquids = [m for m in args.liquid.split(",") if m]
-    peers = [p for p in args.peers.split(",") if p]
+    runs = runs_of_case([m for m in args.liquid.split(",") if m], [p for p in args.peers.split(",") if p])
     packings = {n: settled_packing(n, args.cache) for n in sizes}
     for rep in range(args.repeats):
         for n in sizes:
             for th in threads:
-                for liquid in liquids:
-                    steps = max(100, int(WETDEM_PARTICLE_STEPS / n))
-                    row = _wetdem_run(n, th, steps, packings[n], liquid)
-                    _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
-                for peer in peers:
-                    budget = YADE_PARTICLE_STEPS if peer == "yade" else WETDEM_PARTICLE_STEPS
-                    row = _peer(peer, packings[n], max(50, int(budget / n)), th)
+                for peer, liquid in runs:
+                    if peer is None:
+                        row = _wetdem_run(n, th, max(100, int(WETDEM_PARTICLE_STEPS / n)), packings[n], liquid)
+                    else:
+                        budget = YADE_PARTICLE_STEPS if peer == "yade" else WETDEM_PARTICLE_STEPS
+                        steps = max(30, int(budget / n))
+                        row = _peer(peer, packings[n], steps, th, liquid, warmup=min(PEER_WARMUP, 2 * steps))
                     _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
 
 
@@ -121,6 +121,21 @@ def tables(tag):
             d, f, m = get("wetdem", n, t), get("wetdem-fixed", n, t), get("wetdem-migration", n, t)
             if d and f and m:
                 out["wet"].append(f"| {n} | {t} | {_m(d)} | {_m(f)} | {_m(m)} | {f / d:.2f} | {m / d:.2f} |")
+    out["peers-wet"] = ["| N | threads | scene | peer | peer | wetdem, the peer's conventions | wetdem/peer | "
+                        "wetdem, its own conventions | peer wet/dry | wetdem wet/dry (peer's conventions) |",
+                        "|---|---|---|---|---|---|---|---|---|---|"]
+    for n in sizes:
+        for t in threads:
+            for scene, peer, dialect, label in (("fixed", "yade", "yade", "YADE"),
+                                                ("migration", "liggghts", "liggghts", "LIGGGHTS")):
+                p, p_dry = get(f"{peer}-{scene}", n, t), get(peer, n, t)
+                w, w_own, w_dry = get(f"wetdem-{scene}-{dialect}", n, t), get(f"wetdem-{scene}", n, t), get("wetdem", n, t)
+                if not (p and w):
+                    continue
+                out["peers-wet"].append(
+                    f"| {n} | {t} | {scene} | {label} | {_m(p)} | {_m(w)} | {w / p:.2f} | "
+                    f"{_m(w_own) if w_own else '–'} | {f'{p / p_dry:.2f}' if p_dry else '–'} | "
+                    f"{f'{w / w_dry:.2f}' if w_dry else '–'} |")
     out["scaling"] = ["| N | µs/particle-step, 1 thread | 2 threads | 2 threads / 1 thread (dry) | fixed | migration |",
                       "|---|---|---|---|---|---|"]
     for n in sizes:
@@ -159,7 +174,8 @@ def main():
     ap.add_argument("--tag", required=True, help="label of this session's rows (e.g. the date)")
     ap.add_argument("--sizes", default="5000,20000,80000,320000")
     ap.add_argument("--threads", default="1,2")
-    ap.add_argument("--liquid", default="none,fixed,migration")
+    ap.add_argument("--liquid", default="none,fixed,migration,fixed-yade,migration-liggghts",
+                    help="scenes (wetdem.bench.LIQUID); each peer runs those of them it can (PEER_SCENES)")
     ap.add_argument("--peers", default="liggghts,yade")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--cache", default=os.path.join(HERE, "out"))

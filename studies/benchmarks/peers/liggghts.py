@@ -95,8 +95,9 @@ fix             m_mu all property/global coefficientFriction peratomtypepair 1 $
 # (tangential history: xi accumulated, projected on the tangent plane, rescaled on sliding)
 # tangential_damping on (default) keeps gamma_t; limitForce off (default): no clipping of
 # a slightly attractive f_n at the end of a damped contact; no rolling friction, no cohesion.
-pair_style      gran model hooke/stiffness tangential history absolute_damping on tangential_damping on limitForce off
+pair_style      gran model hooke/stiffness tangential history $cohesion absolute_damping on tangential_damping on limitForce off
 pair_coeff      * *
+$liquid
 
 timestep        $dt
 
@@ -115,6 +116,32 @@ run             $warmup
 thermo          $steps
 run             $steps
 """
+
+# Liquid films and bridges (the migration scene): cohesion easo/capillary/viscous, set up from
+# LIGGGHTS' gran_cohesion_easo_capillary_viscous page.  Every particle starts with a film of
+# surfaceLiquidContentInitial; a bridge forms on contact, pulls with Soulie's law and breaks at
+# Lian's distance, and the films of a broken bridge's particles are evened out.  The walls stay dry
+# (wall/gran has no cohesion), as in wetdem's benchmark scene.  What LIGGGHTS 3.8 computes differs from
+# its page in three ways, measured by check_capillary() (README "LIGGGHTS: the liquid scene").
+LIQUID_TEMPLATE = """\
+fix             m_smin all property/global minSeparationDistanceRatio scalar $min_separation_ratio
+fix             m_smax all property/global maxSeparationDistanceRatio scalar $max_separation_ratio
+fix             m_film all property/global surfaceLiquidContentInitial scalar $surface_liquid_content
+fix             m_gam all property/global surfaceTension scalar $surface_tension
+fix             m_eta all property/global fluidViscosity scalar $viscosity
+fix             m_th all property/global contactAngle peratomtype $contact_angle_deg"""
+
+# wetdem's migration benchmark scene (wetdem.bench.LIQUID["migration"]) in easo's terms
+MIGRATION = {
+    # film volume / solid volume: wetdem's water_content 0.0018 (10 nl on a 1.1 mm sphere).  The page
+    # says "% of the solid volume", but LIGGGHTS 3.8 uses the number as a fraction (check_capillary)
+    "surface_liquid_content": 0.0018,
+    "surface_tension": 0.0206,        # N/m (wetdem's default)
+    "contact_angle_deg": 20.0,        # deg (wetdem's default)
+    "viscosity": 0.0,                 # Pa s: no viscous bridge force (wetdem has none)
+    "min_separation_ratio": 1.01,     # the page's recommended values; the interaction range is
+    "max_separation_ratio": 1.1,      # 1.1 (r_i + r_j), LIGGGHTS widens its neighbour list by it
+}
 
 WALL_TEMPLATE = (
     "fix             wall_$name all wall/gran model hooke/stiffness tangential history "
@@ -252,8 +279,9 @@ def write_data_file(path, pack, density, pad=None):
 
 
 def make_input(pack, steps, dt, skin, warmup, material, datafile="packing.data",
-               processors="* * *"):
-    """The LIGGGHTS input script for this packing (a string)."""
+               processors="* * *", liquid=None):
+    """The LIGGGHTS input script for this packing (a string); ``liquid``: None (dry) or the
+    settings of LIQUID_TEMPLATE (e.g. MIGRATION)."""
     lo, hi, per = pack["box_lower"], pack["box_upper"], pack["periodic"]
     walls = []
     for k, axis in enumerate("xyz"):
@@ -275,6 +303,9 @@ def make_input(pack, steps, dt, skin, warmup, material, datafile="packing.data",
         mu=_f(material["mu"]),
         dt=_f(dt),
         walls="\n".join(walls) if walls else "# (no walls: every axis periodic)",
+        cohesion="cohesion easo/capillary/viscous" if liquid else "",
+        liquid=string.Template(LIQUID_TEMPLATE).substitute({k: _f(v) for k, v in liquid.items()})
+        if liquid else "# (dry: no cohesion)",
         gravity=_f(material["gravity"]),
         warmup=int(warmup),
         steps=int(steps),
@@ -319,8 +350,9 @@ def _run_input(cmd, input_name, workdir, timeout):
 
 
 def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
-                 material=None, dt=None, binary=None, timeout=None, processors="* * *"):
-    """Run the dry scene on ``packing_npz`` in LIGGGHTS and time ``steps`` steps.
+                 material=None, dt=None, binary=None, timeout=None, processors="* * *",
+                 liquid="none"):
+    """Run the dry or the migration scene on ``packing_npz`` in LIGGGHTS and time ``steps`` steps.
 
     packing_npz : wetdem packing (.npz with positions, radii, box_lower, box_upper,
                   periodic; optional velocities, angular_velocities).
@@ -333,6 +365,7 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
     dt          : time step [s]; default t_c/50 for two spheres of the mean radius.
     processors  : LIGGGHTS ``processors`` grid, e.g. "* * 1" to keep a packing that lies
                   at the bottom of the box from being split along z (load imbalance).
+    liquid      : "none" (dry) or "migration" (films and bridges, MIGRATION settings).
 
     Returns {"code", "version", "n", "threads", "steps", "loop_seconds",
     "particle_steps_per_s", "us_per_particle_step"} plus "dt", "skin", "warmup",
@@ -342,6 +375,9 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
     threads = int(threads)
     if steps < 1 or threads < 1 or warmup < 0:
         raise ValueError("need steps >= 1, threads >= 1, warmup >= 0")
+    if liquid not in ("none", "migration"):
+        raise ValueError(f"liquid={liquid!r}: LIGGGHTS runs 'none' or 'migration' (its bridges "
+                         "always come from the films: it has no fixed-volume mode)")
     mat = dict(SEED_MATERIAL)
     if material:
         unknown = set(material) - set(mat)
@@ -368,7 +404,7 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
         write_data_file(workdir / "packing.data", pack, mat["density"])
         (workdir / "in.bench").write_text(
             make_input(pack, steps, dt, skin, warmup, mat, datafile="packing.data",
-                       processors=processors))
+                       processors=processors, liquid=MIGRATION if liquid == "migration" else None))
         t0 = time.perf_counter()
         log = _run_input(cmd, "in.bench", workdir, timeout)
         wall = time.perf_counter() - t0
@@ -387,7 +423,7 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
     loop = timed["loop_seconds"]
     ps = n * steps / loop
     return {
-        "code": "liggghts",
+        "code": "liggghts" if liquid == "none" else f"liggghts-{liquid}",
         "version": version,
         "n": n,
         "threads": timed["procs"],
@@ -481,6 +517,65 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
     return out
 
 
+def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, binary=None,
+                    workdir=None, liquid=None):
+    """The bridge force of the migration settings, read back from LIGGGHTS.
+
+    Two equal spheres, no gravity, start overlapping by ``overlap`` (so the bridge forms) and fly
+    apart at ``speed`` each; every step's centre distance and force are dumped.  Returns the film
+    volume each particle starts with (surface_liquid_content times the solid volume), and per step
+    with the spheres apart the gap s [m] and the attraction F [N] on each (from f_x of the second
+    sphere) up to the first step without force, whose gap is ``first_gap_without_force`` (the
+    rupture; None if the force lasted to the end, 1.2 times the interaction range)."""
+    liq = dict(MIGRATION, **(liquid or {}))
+    mat = dict(SEED_MATERIAL, gravity=0.0)
+    binary = binary or find_binary()
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.mkdtemp(prefix="wetdem_liggghts_cap_")
+        workdir = tmp
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    try:
+        c = 20.0 * radius
+        pack = {"positions": np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
+                "radii": np.array([radius, radius]),
+                "velocities": np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
+                "box_lower": np.zeros(3), "box_upper": np.full(3, 2 * c),
+                "periodic": np.array([True, True, True])}
+        film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * radius ** 3
+        reach = 2.0 * radius * (liq["max_separation_ratio"] - 1.0)
+        dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
+        nsteps = int(math.ceil(1.2 * reach / (2.0 * speed) / dt))
+        np.savez(workdir / "packing.npz", **pack)
+        pk = load_packing(workdir / "packing.npz")
+        write_data_file(workdir / "packing.data", pk, mat["density"])
+        text = make_input(pk, nsteps, dt, 0.2 * radius, 0, mat, datafile="packing.data",
+                          processors="1 1 1", liquid=liq)
+        text = text.replace("# timed part", "dump            d all custom 1 dump.txt id x fx\n"
+                            "dump_modify     d sort id format \"%d %.17g %.17g\"\n# timed part")
+        (workdir / "in.cap").write_text(text)
+        _run_input([binary], "in.cap", workdir, 120)
+        lines = (workdir / "dump.txt").read_text().splitlines()
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    rows = []
+    for k, line in enumerate(lines):
+        if line.startswith("ITEM: ATOMS"):
+            a, b = (lines[k + 1].split(), lines[k + 2].split())
+            rows.append((float(b[1]) - float(a[1]), -float(b[2])))
+    gap = np.array([r[0] for r in rows]) - 2.0 * radius
+    force = np.array([r[1] for r in rows])
+    apart = np.flatnonzero(gap > 0.0)
+    zero = apart[force[apart] == 0.0]
+    end = zero[0] if len(zero) else len(gap)
+    keep = apart[apart < end]
+    return {"film_volume": film, "gap": gap[keep], "force": force[keep],
+            "first_gap_without_force": float(gap[end]) if end < len(gap) else None,
+            "liquid": liq, "radius": radius}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(
         description="Time wetdem's dry benchmark scene in LIGGGHTS (particle-steps/s).")
@@ -494,6 +589,8 @@ def main(argv=None):
     p.add_argument("--processors", default="* * *",
                    help='LIGGGHTS processor grid (default "* * *"; "* * 1": no split along z)')
     p.add_argument("--binary", default=None, help="LIGGGHTS executable (default: liggghts on PATH)")
+    p.add_argument("--liquid", default="none", choices=("none", "migration"),
+                   help="none: dry; migration: films and bridges (cohesion easo/capillary/viscous)")
     p.add_argument("--check-damping", action="store_true",
                    help="run the restitution check of the damping convention and exit")
     args = p.parse_args(argv)
@@ -505,7 +602,7 @@ def main(argv=None):
         p.error("a packing .npz is needed (or --check-damping)")
     res = run_liggghts(args.packing, args.steps, threads=args.threads, workdir=args.workdir,
                        skin=args.skin, warmup=args.warmup, binary=args.binary,
-                       processors=args.processors)
+                       processors=args.processors, liquid=args.liquid)
     print(json.dumps(res, indent=2))
     return 0
 

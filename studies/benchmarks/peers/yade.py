@@ -60,6 +60,16 @@ from liggghts import DT_FRACTION, SEED_MATERIAL, contact_time, load_packing, res
 
 RESULT_TAG = "WETDEM_YADE_RESULT"
 
+# wetdem's fixed-volume benchmark scene (wetdem.bench.LIQUID["fixed"]) in ViscElCapMat's terms: every
+# sphere-sphere contact gets a bridge of bridge_volume on first touch (Vb of the material), which
+# breaks at YADE's rupture distance; the walls are dry.  Written from the ViscElCapMat class reference.
+FIXED = {
+    "bridge_volume": 2e-11,           # m^3 (20 nl, wetdem's fixed scene)
+    "surface_tension": 0.0206,        # N/m (wetdem's default)
+    "contact_angle_deg": 20.0,        # deg: ViscElCapMat.theta is in degrees
+    "model": "Willett_analytic",      # wetdem's default law, willett-analytic
+}
+
 # ----------------------------------------------------------------------------------------
 # The scene script YADE runs (its own Python, with numpy).  It reads config.json from the
 # working directory, builds the scene, runs ``warmup`` untimed and ``steps`` timed steps and
@@ -73,6 +83,7 @@ import numpy as np
 from yade import *
 from yade import utils
 
+t_setup = time.perf_counter()
 cfg = json.load(open("config.json"))
 pack = np.load(cfg["packing"])
 pos = pack["positions"] + np.asarray(cfg["shift"])
@@ -85,22 +96,40 @@ for k in range(3):
 n = len(rad)
 vel = pack["velocities"] if cfg["use_velocities"] else np.zeros((n, 3))
 omg = pack["angular_velocities"] if cfg["use_angular_velocities"] else np.zeros((n, 3))
+if cfg["presort"]:                  # bodies in the order of their bounds along sortAxis: the collider's
+    axis = cfg["sort_axis"]         # first pass is an insertion sort, quadratic on unsorted bounds
+    order = np.argsort(pos[:, axis] - rad, kind="stable")
+    pos, rad, vel, omg = pos[order], rad[order], vel[order], omg[order]
 
 O.reset()
 if periodic.any():
     O.periodic = True              # YADE: periodic along all three axes ...
     O.cell.setBox(*cell)           # ... walled axes get a period longer than the box
 m = cfg["material"]
-mat = O.materials.append(ViscElMat(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"],
-                                   density=m["density"], frictionAngle=m["friction_angle"]))
+liq = cfg["liquid"]
+if liq:                             # fixed-volume bridges between spheres; the walls stay dry
+    mat = O.materials.append(ViscElCapMat(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"],
+                                          density=m["density"], frictionAngle=m["friction_angle"],
+                                          Capillar=True, Vb=liq["bridge_volume"], gamma=liq["surface_tension"],
+                                          theta=liq["contact_angle_deg"], CapillarType=liq["model"]))
+    wall_mat = O.materials.append(ViscElCapMat(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"],
+                                               density=m["density"], frictionAngle=m["friction_angle"],
+                                               Capillar=False))
+    physics, law = Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys(), Law2_ScGeom_ViscElCapPhys_Basic()
+else:
+    mat = wall_mat = O.materials.append(ViscElMat(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"],
+                                                  density=m["density"], frictionAngle=m["friction_angle"]))
+    physics, law = Ip2_ViscElMat_ViscElMat_ViscElPhys(), Law2_ScGeom_ViscElPhys_Basic()
 spheres = O.bodies.append([utils.sphere(tuple(pos[i]), float(rad[i]), material=mat)
                            for i in range(n)])
 for i, b in enumerate(spheres):
     O.bodies[b].state.vel = tuple(vel[i])
     O.bodies[b].state.angVel = tuple(omg[i])
+    if cfg.get("blocked"):          # check_capillary: the spheres keep their velocity
+        O.bodies[b].state.blockedDOFs = "xyzXYZ"
 for w in cfg["walls"]:              # a flat wall: the face of a fixed box
     O.bodies.append(utils.box(tuple(w["center"]), tuple(w["extents"]), fixed=True,
-                              material=mat))
+                              material=wall_mat))
 
 collider = InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()],
                                  verletDist=cfg["verlet_dist"],
@@ -111,20 +140,28 @@ O.engines = [
     ForceResetter(),
     collider,
     InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Box_Sphere_ScGeom()],
-                    [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
-                    [Law2_ScGeom_ViscElPhys_Basic()]),
+                    [physics], [law]),
     NewtonIntegrator(damping=0.0, gravity=tuple(cfg["gravity"])),
 ]
 O.dt = cfg["dt"]
 
+setup = time.perf_counter() - t_setup
 if cfg["warmup"] > 0:                 # O.run(0) would run without end
     O.run(cfg["warmup"], True)
+warmup_seconds = time.perf_counter() - t_setup - setup
 phys = [{"ids": [i.id1, i.id2], "kn": i.phys.kn, "ks": i.phys.ks, "cn": i.phys.cn,
          "cs": i.phys.cs, "mu": i.phys.tangensOfFrictionAngle}
         for i in O.interactions if i.isReal] if cfg["report_state"] else []
 builds0 = collider.numAction
+trace = []
 t0 = time.perf_counter()
-O.run(cfg["steps"], True)
+if cfg["trace_pair"]:               # step by step: centre distance of spheres 0, 1, then the force on 1
+    for step in range(cfg["steps"]):
+        gap = (O.bodies[1].state.pos - O.bodies[0].state.pos).norm()
+        O.run(1, True)
+        trace.append([gap, list(O.forces.f(1))])
+else:
+    O.run(cfg["steps"], True)
 loop = time.perf_counter() - t0
 
 x = np.array([O.bodies[b].state.pos for b in spheres])
@@ -132,11 +169,14 @@ inside = np.ones(n, dtype=bool)
 for w in cfg["walls"]:
     d = (x[:, w["axis"]] - w["position"]) * w["sense"]
     inside &= d > -rad
-out = {"n": n, "loop_seconds": loop, "iterations": O.iter, "threads": O.numThreads,
+out = {"n": n, "loop_seconds": loop, "setup_seconds": setup, "warmup_seconds": warmup_seconds,
+       "iterations": O.iter, "threads": O.numThreads,
        "collider_runs": collider.numAction - builds0,
        "escaped": int(n - inside.sum())}
 real = [(i.id1 < n) + (i.id2 < n) for i in O.interactions if i.isReal]
 out["contacts"], out["wall_contacts"] = real.count(2), real.count(1)
+out["trace"] = trace
+out["bridges"] = sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "liqBridgeCreated", False))
 if cfg["report_state"]:
     out["velocities"] = [list(O.bodies[b].state.vel) for b in spheres]
     out["pair_phys"] = phys           # the contacts at the end of the warm-up
@@ -189,7 +229,7 @@ def yade_version(binary=None):
 
 
 def scene_config(pack, packing_path, steps, dt, verlet_dist, warmup, material,
-                 target_interv=-1, report_state=False):
+                 target_interv=-1, report_state=False, liquid=None, trace_pair=False, presort=True):
     """config.json for SCENE_SCRIPT: cell, coordinate shift, walls, material, run lengths.
 
     Periodic axes: the cell is the packing's box (YADE's cell starts at 0, so positions are
@@ -226,6 +266,7 @@ def scene_config(pack, packing_path, steps, dt, verlet_dist, warmup, material,
         "gravity": [0.0, 0.0, -material["gravity"]],
         "dt": dt, "verlet_dist": verlet_dist, "target_interv": int(target_interv),
         "warmup": int(warmup), "steps": int(steps), "report_state": bool(report_state),
+        "liquid": liquid, "trace_pair": bool(trace_pair), "presort": bool(presort),
     }
 
 
@@ -258,8 +299,9 @@ def _material(overrides):
 
 
 def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
-             material=None, dt=None, binary=None, timeout=None, target_interv=-1):
-    """Run the dry scene on ``packing_npz`` in YADE and time ``steps`` steps.
+             material=None, dt=None, binary=None, timeout=None, target_interv=-1, liquid="none",
+             presort=True):
+    """Run the dry or the fixed-volume scene on ``packing_npz`` in YADE and time ``steps`` steps.
 
     packing_npz   : wetdem packing (.npz with positions, radii, box_lower, box_upper,
                     periodic; optional velocities, angular_velocities).
@@ -275,6 +317,11 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
     target_interv : InsertionSortCollider.targetInterv; -1 (default here) keeps every bound
                     enlarged by the full verletDist like a fixed skin; YADE's own default
                     100 shrinks the bounds of slow particles.
+    liquid        : "none" (dry) or "fixed" (a bridge of FIXED["bridge_volume"] on every
+                    sphere-sphere contact; ViscElCapMat).
+    presort       : hand the spheres to YADE ordered along the collider's sort axis (z), so that
+                    its first pass (an insertion sort) is not quadratic: without it the first step
+                    of the 80 000 packing took 37 s, of the 320 000 one over 8 minutes.
 
     Returns {"code", "version", "n", "threads", "steps", "loop_seconds",
     "particle_steps_per_s", "us_per_particle_step"} plus "dt", "skin", "verlet_dist",
@@ -285,6 +332,9 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
     threads = int(threads)
     if steps < 1 or threads < 1 or warmup < 0:
         raise ValueError("need steps >= 1, threads >= 1, warmup >= 0")
+    if liquid not in ("none", "fixed"):
+        raise ValueError(f"liquid={liquid!r}: YADE runs 'none' or 'fixed' (the Debian build has no "
+                         "liquid migration: yade.config.features lacks LIQMIGRATION)")
     mat = _material(material)
     pack = load_packing(packing_npz)
     n = len(pack["radii"])
@@ -295,7 +345,8 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
         dt = contact_time(r_mean, mat["density"], mat["kn"], mat["gamman"]) / DT_FRACTION
     binary = binary or find_binary()
     config = scene_config(pack, packing_npz, steps, dt, 0.5 * skin, warmup, mat,
-                          target_interv=target_interv)
+                          target_interv=target_interv, liquid=FIXED if liquid == "fixed" else None,
+                          presort=presort)
     tmp = None
     if workdir is None:
         tmp = tempfile.mkdtemp(prefix="wetdem_yade_")
@@ -315,7 +366,7 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
     loop = res["loop_seconds"]
     ps = n * steps / loop
     return {
-        "code": "yade",
+        "code": "yade" if liquid == "none" else f"yade-{liquid}",
         "version": yade_version(binary),
         "n": n,
         "threads": res["threads"],
@@ -330,6 +381,9 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
         "neighbor_builds": res["collider_runs"],
         "contacts_per_particle": 2.0 * res["contacts"] / n,
         "wall_contacts": res["wall_contacts"],
+        "bridges_per_particle": res["bridges"] / n,
+        "setup_seconds": res["setup_seconds"],
+        "warmup_seconds": res["warmup_seconds"],
         "wall_seconds": wall,
     }
 
@@ -412,6 +466,50 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
     return out
 
 
+def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, binary=None,
+                    workdir=None, liquid=None):
+    """The bridge force of the fixed-volume settings, read back from YADE.
+
+    Two equal spheres, no gravity, start overlapping by ``overlap`` (so the bridge forms) and move
+    apart at ``speed`` each, held at that speed (blocked degrees of freedom).  Returns per step the
+    gap s [m] and the attraction F [N] on each sphere, up to the first step without force, and
+    ``first_gap_without_force`` (the rupture)."""
+    liq = dict(FIXED, **(liquid or {}))
+    mat = _material({"gravity": 0.0})
+    binary = binary or find_binary()
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.mkdtemp(prefix="wetdem_yade_cap_")
+        workdir = tmp
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    try:
+        c = 20.0 * radius
+        np.savez(workdir / "packing.npz",
+                 positions=np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
+                 radii=np.array([radius, radius]), velocities=np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
+                 box_lower=np.zeros(3), box_upper=np.full(3, 2 * c), periodic=np.array([True, True, True]))
+        pack = load_packing(workdir / "packing.npz")
+        dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
+        reach = 1.5 * (1.0 + 0.5 * math.radians(liq["contact_angle_deg"])) * liq["bridge_volume"] ** (1 / 3)
+        nsteps = int(math.ceil(reach / (2.0 * speed) / dt))
+        config = scene_config(pack, workdir / "packing.npz", nsteps, dt, reach, 0, mat, liquid=liq,
+                              trace_pair=True)
+        config["blocked"] = True
+        res = _run_script(binary, 1, workdir, config, 300)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    gap = np.array([t[0] for t in res["trace"]]) - 2.0 * radius
+    force = np.array([-t[1][0] for t in res["trace"]])
+    apart = np.flatnonzero(gap > 0.0)
+    zero = apart[force[apart] == 0.0]
+    end = zero[0] if len(zero) else len(gap)
+    keep = apart[apart < end]
+    return {"gap": gap[keep], "force": force[keep], "liquid": liq, "radius": radius,
+            "first_gap_without_force": float(gap[end]) if end < len(gap) else None}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(
         description="Time wetdem's dry benchmark scene in YADE (particle-steps/s).")
@@ -425,6 +523,8 @@ def main(argv=None):
                    help="InsertionSortCollider.targetInterv (default -1: fixed sweep; YADE's 100)")
     p.add_argument("--workdir", default=None, help="keep config, script and log here")
     p.add_argument("--binary", default=None, help="YADE launcher (default: yade on PATH)")
+    p.add_argument("--liquid", default="none", choices=("none", "fixed"),
+                   help="none: dry; fixed: a bridge of FIXED volume on every contact (ViscElCapMat)")
     p.add_argument("--check-damping", action="store_true",
                    help="run the restitution check of the damping convention and exit")
     args = p.parse_args(argv)
@@ -436,7 +536,7 @@ def main(argv=None):
         p.error("a packing .npz is needed (or --check-damping)")
     res = run_yade(args.packing, args.steps, threads=args.threads, workdir=args.workdir,
                    skin=args.skin, warmup=args.warmup, binary=args.binary,
-                   target_interv=args.target_interv)
+                   target_interv=args.target_interv, liquid=args.liquid)
     print(json.dumps(res, indent=2))
     return 0
 
