@@ -2,24 +2,18 @@
 
 Skipped when LIGGGHTS (Debian package ``liggghts``) is not installed; each start takes under a second.
 """
-import importlib.util
 import math
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_peer
 
 pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS not installed")
 
-PEER = Path(__file__).resolve().parents[1] / "studies" / "benchmarks" / "peers" / "liggghts.py"
-
 
 def _peer():
-    spec = importlib.util.spec_from_file_location("wetdem_peer_liggghts", PEER)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_peer("liggghts")
 
 
 def test_restitution_is_absolute_damping(tmp_path):

@@ -3,24 +3,18 @@
 Skipped when YADE (Debian package ``yade``) is not installed.  Each YADE start costs a second or
 two; the whole file runs in about ten seconds.
 """
-import importlib.util
 import math
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_peer
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="YADE not installed")
 
-PEER = Path(__file__).resolve().parents[1] / "studies" / "benchmarks" / "peers" / "yade.py"
-
 
 def _peer():
-    spec = importlib.util.spec_from_file_location("wetdem_peer_yade", PEER)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_peer("yade")
 
 
 def test_restitution_and_pair_values(tmp_path):

@@ -33,6 +33,7 @@ How the damping convention was checked (see ``check_damping_convention``):
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -202,6 +203,46 @@ def _mpirun_command(threads, binary):
         cmd.append("--oversubscribe")
     cmd += ["-np", str(int(threads)), binary]
     return cmd
+
+
+def work_folder(workdir, prefix):
+    """A context giving ``workdir`` as a Path (made if missing), or with ``workdir=None`` a temporary
+    folder (name starting with ``prefix``) that is removed afterwards."""
+    if workdir is not None:
+        path = Path(workdir)
+        path.mkdir(parents=True, exist_ok=True)
+        return contextlib.nullcontext(path)
+    return _temporary_folder(prefix)
+
+
+@contextlib.contextmanager
+def _temporary_folder(prefix):
+    tmp = tempfile.mkdtemp(prefix=prefix)
+    try:
+        yield Path(tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def separating_pair(radius, speed, overlap):
+    """Packing of two equal spheres on the x axis of a periodic box, overlapping by ``overlap`` and moving
+    apart at ``speed`` each: the bridge read-backs (check_capillary here and in yade.py)."""
+    c = 20.0 * radius
+    return {"positions": np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
+            "radii": np.array([radius, radius]),
+            "velocities": np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
+            "box_lower": np.zeros(3), "box_upper": np.full(3, 2 * c),
+            "periodic": np.array([True, True, True])}
+
+
+def bridge_trace(gap, force):
+    """The (gap, force) of the steps with the spheres apart, up to the first one without force, and that
+    step's gap (None if the force lasted to the end): the bridge and its rupture."""
+    apart = np.flatnonzero(gap > 0.0)
+    zero = apart[force[apart] == 0.0]
+    end = zero[0] if len(zero) else len(gap)
+    keep = apart[apart < end]
+    return gap[keep], force[keep], (float(gap[end]) if end < len(gap) else None)
 
 
 def load_packing(packing_npz):
@@ -394,13 +435,7 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
     binary = binary or find_binary()
     cmd = _mpirun_command(threads, binary)
 
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_liggghts_")
-        workdir = tmp
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    try:
+    with work_folder(workdir, "wetdem_liggghts_") as workdir:
         write_data_file(workdir / "packing.data", pack, mat["density"])
         (workdir / "in.bench").write_text(
             make_input(pack, steps, dt, skin, warmup, mat, datafile="packing.data",
@@ -408,9 +443,6 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
         t0 = time.perf_counter()
         log = _run_input(cmd, "in.bench", workdir, timeout)
         wall = time.perf_counter() - t0
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
 
     version, runs = parse_log(log)
     if not runs:
@@ -456,13 +488,7 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
     mat["gravity"] = 0.0
     binary = binary or find_binary()
     out = {}
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_liggghts_check_")
-        workdir = tmp
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    try:
+    with work_folder(workdir, "wetdem_liggghts_check_") as workdir:
         for case in ("pair", "wall"):
             wall = case == "wall"
             tc = contact_time(radius, mat["density"], mat["kn"], mat["gamman"], wall=wall)
@@ -511,9 +537,6 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
                          "dt": dt, "steps": nsteps,
                          "matches_absolute": abs(e_meas - e_abs) < 0.01 * e_abs
                          and abs(e_meas - e_abs) < abs(e_meas - e_mass)}
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 
@@ -530,19 +553,8 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
     liq = dict(MIGRATION, **(liquid or {}))
     mat = dict(SEED_MATERIAL, gravity=0.0)
     binary = binary or find_binary()
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_liggghts_cap_")
-        workdir = tmp
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    try:
-        c = 20.0 * radius
-        pack = {"positions": np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
-                "radii": np.array([radius, radius]),
-                "velocities": np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
-                "box_lower": np.zeros(3), "box_upper": np.full(3, 2 * c),
-                "periodic": np.array([True, True, True])}
+    with work_folder(workdir, "wetdem_liggghts_cap_") as workdir:
+        pack = separating_pair(radius, speed, overlap)
         film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * radius ** 3
         reach = 2.0 * radius * (liq["max_separation_ratio"] - 1.0)
         dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
@@ -557,22 +569,14 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
         (workdir / "in.cap").write_text(text)
         _run_input([binary], "in.cap", workdir, 120)
         lines = (workdir / "dump.txt").read_text().splitlines()
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
     rows = []
     for k, line in enumerate(lines):
         if line.startswith("ITEM: ATOMS"):
             a, b = (lines[k + 1].split(), lines[k + 2].split())
             rows.append((float(b[1]) - float(a[1]), -float(b[2])))
-    gap = np.array([r[0] for r in rows]) - 2.0 * radius
-    force = np.array([r[1] for r in rows])
-    apart = np.flatnonzero(gap > 0.0)
-    zero = apart[force[apart] == 0.0]
-    end = zero[0] if len(zero) else len(gap)
-    keep = apart[apart < end]
-    return {"film_volume": film, "gap": gap[keep], "force": force[keep],
-            "first_gap_without_force": float(gap[end]) if end < len(gap) else None,
+    gap, force, rupture = bridge_trace(np.array([r[0] for r in rows]) - 2.0 * radius,
+                                       np.array([r[1] for r in rows]))
+    return {"film_volume": film, "gap": gap, "force": force, "first_gap_without_force": rupture,
             "liquid": liq, "radius": radius}
 
 

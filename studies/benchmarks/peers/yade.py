@@ -49,14 +49,14 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from liggghts import DT_FRACTION, SEED_MATERIAL, contact_time, load_packing, restitution
+from liggghts import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, restitution,
+                      separating_pair, work_folder)
 
 RESULT_TAG = "WETDEM_YADE_RESULT"
 
@@ -144,6 +144,16 @@ O.engines = [
     NewtonIntegrator(damping=0.0, gravity=tuple(cfg["gravity"])),
 ]
 O.dt = cfg["dt"]
+trace = []
+
+
+def record():
+    """At the start of a step: the centre distance of spheres 0, 1 now, and the force on 1 of the step before."""
+    trace.append([(O.bodies[1].state.pos - O.bodies[0].state.pos).norm(), list(O.forces.f(1))])
+
+
+if cfg["trace_pair"]:               # check_capillary: every step's gap and force
+    O.engines = [PyRunner(command="record()", iterPeriod=1)] + O.engines
 
 setup = time.perf_counter() - t_setup
 if cfg["warmup"] > 0:                 # O.run(0) would run without end
@@ -153,16 +163,12 @@ phys = [{"ids": [i.id1, i.id2], "kn": i.phys.kn, "ks": i.phys.ks, "cn": i.phys.c
          "cs": i.phys.cs, "mu": i.phys.tangensOfFrictionAngle}
         for i in O.interactions if i.isReal] if cfg["report_state"] else []
 builds0 = collider.numAction
-trace = []
 t0 = time.perf_counter()
-if cfg["trace_pair"]:               # step by step: centre distance of spheres 0, 1, then the force on 1
-    for step in range(cfg["steps"]):
-        gap = (O.bodies[1].state.pos - O.bodies[0].state.pos).norm()
-        O.run(1, True)
-        trace.append([gap, list(O.forces.f(1))])
-else:
-    O.run(cfg["steps"], True)
+O.run(cfg["steps"], True)
 loop = time.perf_counter() - t0
+if cfg["trace_pair"]:               # the last step's force; each distance with the force computed from it
+    record()
+    trace = [[trace[k][0], trace[k + 1][1]] for k in range(len(trace) - 1)]
 
 x = np.array([O.bodies[b].state.pos for b in spheres])
 inside = np.ones(n, dtype=bool)
@@ -347,18 +353,10 @@ def run_yade(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=200,
     config = scene_config(pack, packing_npz, steps, dt, 0.5 * skin, warmup, mat,
                           target_interv=target_interv, liquid=FIXED if liquid == "fixed" else None,
                           presort=presort)
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_yade_")
-        workdir = tmp
-    Path(workdir).mkdir(parents=True, exist_ok=True)
-    try:
+    with work_folder(workdir, "wetdem_yade_") as workdir:
         t0 = time.perf_counter()
         res = _run_script(binary, threads, workdir, config, timeout)
         wall = time.perf_counter() - t0
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
     if res["iterations"] != warmup + steps:
         raise RuntimeError(f"YADE ran {res['iterations']} steps, expected {warmup + steps}")
     if res["escaped"]:
@@ -428,12 +426,7 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
     mat["gravity"] = 0.0
     binary = binary or find_binary()
     out = {}
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_yade_check_")
-        workdir = tmp
-    workdir = Path(workdir)
-    try:
+    with work_folder(workdir, "wetdem_yade_check_") as workdir:
         for case in ("pair", "wall"):
             wall = case == "wall"
             tc = contact_time(radius, mat["density"], mat["kn"], mat["gamman"], wall=wall)
@@ -460,9 +453,6 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
                          "pair_phys": res["pair_phys"],
                          "matches_absolute": abs(e_meas - e_abs) < 0.01 * e_abs
                          and abs(e_meas - e_abs) < abs(e_meas - e_mass)}
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 
@@ -477,18 +467,8 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
     liq = dict(FIXED, **(liquid or {}))
     mat = _material({"gravity": 0.0})
     binary = binary or find_binary()
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.mkdtemp(prefix="wetdem_yade_cap_")
-        workdir = tmp
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    try:
-        c = 20.0 * radius
-        np.savez(workdir / "packing.npz",
-                 positions=np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
-                 radii=np.array([radius, radius]), velocities=np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
-                 box_lower=np.zeros(3), box_upper=np.full(3, 2 * c), periodic=np.array([True, True, True]))
+    with work_folder(workdir, "wetdem_yade_cap_") as workdir:
+        np.savez(workdir / "packing.npz", **separating_pair(radius, speed, overlap))
         pack = load_packing(workdir / "packing.npz")
         dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
         reach = 1.5 * (1.0 + 0.5 * math.radians(liq["contact_angle_deg"])) * liq["bridge_volume"] ** (1 / 3)
@@ -497,17 +477,9 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
                               trace_pair=True)
         config["blocked"] = True
         res = _run_script(binary, 1, workdir, config, 300)
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
-    gap = np.array([t[0] for t in res["trace"]]) - 2.0 * radius
-    force = np.array([-t[1][0] for t in res["trace"]])
-    apart = np.flatnonzero(gap > 0.0)
-    zero = apart[force[apart] == 0.0]
-    end = zero[0] if len(zero) else len(gap)
-    keep = apart[apart < end]
-    return {"gap": gap[keep], "force": force[keep], "liquid": liq, "radius": radius,
-            "first_gap_without_force": float(gap[end]) if end < len(gap) else None}
+    gap, force, rupture = bridge_trace(np.array([t[0] for t in res["trace"]]) - 2.0 * radius,
+                                       np.array([-t[1][0] for t in res["trace"]]))
+    return {"gap": gap, "force": force, "first_gap_without_force": rupture, "liquid": liq, "radius": radius}
 
 
 def main(argv=None):
