@@ -49,3 +49,13 @@ def test_restart_from_saved_state_keeps_contacts(tmp_path):
     pb, xb = again.contact_pairs()
     key = lambda pairs, xi: {tuple(sorted(p)): tuple(x if p[0] < p[1] else -x) for p, x in zip(pairs, xi)}  # noqa
     assert key(pa, xa) == key(pb, xb)
+
+
+def test_bench_refuses_unknown_scenes_and_peers():
+    """`wetdem bench` names the unknown scene or peer code and the known ones (exit 2, before any run)."""
+    for option, value, known in (("--liquid", "none,wet", "migration-liggghts"), ("--peers", "lammps", "yade")):
+        res = subprocess.run([sys.executable, "-m", "wetdem.cli", "bench", "--sizes", "5000", option, value],
+                             capture_output=True, text=True, cwd=ROOT)
+        assert res.returncode == 2
+        assert option in res.stderr and value.split(",")[-1] in res.stderr and known in res.stderr
+        assert "internal error" not in res.stderr

@@ -195,13 +195,14 @@ def compile_times():
 def runs_of_case(liquids, peers):
     """The runs of one (N, threads) case, in order: wetdem on each scene of ``liquids`` (LIQUID keys),
     then each peer on each of those scenes it can run (PEER_SCENES), as (code, scene) with code None for
-    wetdem.  Unknown names raise ValueError naming them."""
+    wetdem.  Unknown names raise SceneError naming the option and them."""
+    from .errors import SceneError
     bad = [m for m in liquids if m not in LIQUID]
     if bad:
-        raise ValueError(f"--liquid: unknown scene(s) {', '.join(bad)}; known: {', '.join(LIQUID)}")
+        raise SceneError("--liquid", f"unknown scene(s) {', '.join(bad)}; known: {', '.join(LIQUID)}")
     bad = [p for p in peers if p not in PEER_SCENES]
     if bad:
-        raise ValueError(f"--peers: unknown code(s) {', '.join(bad)}; known: {', '.join(PEER_SCENES)}")
+        raise SceneError("--peers", f"unknown code(s) {', '.join(bad)}; known: {', '.join(PEER_SCENES)}")
     return [(None, m) for m in liquids] + [(p, m) for p in peers for m in liquids if m in PEER_SCENES[p]]
 
 
