@@ -214,9 +214,7 @@ def _peer(name, packing, steps, threads, liquid="none", warmup=200):
         sys.path.insert(0, here)
     if name not in PEER_SCENES:
         raise ValueError(f"unknown peer code {name!r}; known: {', '.join(PEER_SCENES)}")
-    if liquid not in PEER_SCENES[name]:
-        raise ValueError(f"{name} does not run the {liquid!r} scene; it runs: {', '.join(PEER_SCENES[name])}")
-    if name == "liggghts":
+    if name == "liggghts":      # run_liggghts and run_yade refuse a scene they do not have
         from liggghts import run_liggghts
         res = run_liggghts(packing, steps, threads=threads, processors="* * 1", liquid=liquid, warmup=warmup)
     else:
