@@ -126,10 +126,9 @@ def tables(tag):
                         "|---|---|---|---|---|---|---|---|---|---|"]
     for n in sizes:
         for t in threads:
-            for scene, peer, dialect, label in (("fixed", "yade", "yade", "YADE"),
-                                                ("migration", "liggghts", "liggghts", "LIGGGHTS")):
-                p, p_dry = get(f"{peer}-{scene}", n, t), get(peer, n, t)
-                w, w_own, w_dry = get(f"wetdem-{scene}-{dialect}", n, t), get(f"wetdem-{scene}", n, t), get("wetdem", n, t)
+            for scene, peer, label in (("fixed", "yade", "YADE"), ("migration", "liggghts", "LIGGGHTS")):
+                p, p_dry = get(f"{peer}-{scene}", n, t), get(peer, n, t)     # wetdem in the peer's dialect:
+                w, w_own, w_dry = get(f"wetdem-{scene}-{peer}", n, t), get(f"wetdem-{scene}", n, t), get("wetdem", n, t)
                 if not (p and w):
                     continue
                 out["peers-wet"].append(

@@ -125,7 +125,7 @@ spheres = O.bodies.append([utils.sphere(tuple(pos[i]), float(rad[i]), material=m
 for i, b in enumerate(spheres):
     O.bodies[b].state.vel = tuple(vel[i])
     O.bodies[b].state.angVel = tuple(omg[i])
-    if cfg.get("blocked"):          # check_capillary: the spheres keep their velocity
+    if cfg["trace_pair"]:           # check_capillary: the spheres keep their velocity
         O.bodies[b].state.blockedDOFs = "xyzXYZ"
 for w in cfg["walls"]:              # a flat wall: the face of a fixed box
     O.bodies.append(utils.box(tuple(w["center"]), tuple(w["extents"]), fixed=True,
@@ -237,6 +237,8 @@ def yade_version(binary=None):
 def scene_config(pack, packing_path, steps, dt, verlet_dist, warmup, material,
                  target_interv=-1, report_state=False, liquid=None, trace_pair=False, presort=True):
     """config.json for SCENE_SCRIPT: cell, coordinate shift, walls, material, run lengths.
+    ``liquid``: None (dry) or FIXED-like settings; ``trace_pair``: spheres 0 and 1 keep their velocity and
+    every step's centre distance and force are returned (check_capillary); ``presort``: see run_yade.
 
     Periodic axes: the cell is the packing's box (YADE's cell starts at 0, so positions are
     shifted by -box_lower and wrapped).  Walled axes: YADE's cell is periodic along all
@@ -475,7 +477,6 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
         nsteps = int(math.ceil(reach / (2.0 * speed) / dt))
         config = scene_config(pack, workdir / "packing.npz", nsteps, dt, reach, 0, mat, liquid=liq,
                               trace_pair=True)
-        config["blocked"] = True
         res = _run_script(binary, 1, workdir, config, 300)
     gap, force, rupture = bridge_trace(np.array([t[0] for t in res["trace"]]) - 2.0 * radius,
                                        np.array([-t[1][0] for t in res["trace"]]))
