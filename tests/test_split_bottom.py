@@ -49,43 +49,58 @@ def test_filling_places_rough_layers_on_their_walls_without_overlap():
             assert np.linalg.norm(pos[i] - pos[j]) >= radii[i] + radii[j] - 1e-12
 
 
-def surface_profile(sim, n_bins=20):
-    """ω/Ω of the free particles in the top fifth of the packing, binned in r (from the particles)."""
+def surface_sample(sim):
+    """Radii ρ [m] and ω/Ω of the free particles in the top fifth of the packing (one snapshot)."""
     free = sim.particles.carriers < 0
     p, v = sim.particles.positions[free], sim.particles.velocities[free]
     rho = np.hypot(p[:, 0], p[:, 1])
     ratio = (p[:, 0] * v[:, 1] - p[:, 1] * v[:, 0]) / rho ** 2 / sim.cell_angular_velocity
     top = p[:, 2] > np.percentile(p[:, 2], 80)
-    geo = sim.scene["geometry"]
-    edges = np.linspace(geo["inner_radius"], geo["outer_radius"], n_bins + 1)
-    idx = np.digitize(rho[top], edges) - 1
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    mean = np.array([ratio[top][idx == b].mean() if np.any(idx == b) else np.nan for b in range(n_bins)])
-    return centres, mean
+    return rho[top], ratio[top]
+
+
+def block_mean(values, n_blocks):
+    """Mean of a time series of snapshot values and its standard error from ``n_blocks`` consecutive
+    block means (blocks longer than the velocity correlation time are about independent)."""
+    blocks = np.array([np.nanmean(b, axis=0) for b in np.array_split(np.asarray(values), n_blocks)])
+    return np.nanmean(values, axis=0), np.nanstd(blocks, axis=0, ddof=1) / np.sqrt(n_blocks)
 
 
 @pytest.mark.slow
 def test_mini_cell_develops_a_surface_shear_band():
-    """After settling and 3 s of shear the surface flow of the mini cell is the erf profile: a band centre
-    between the inner cylinder and the split, at rest next to the inner cylinder, co-rotating next to the
-    outer one, and the profile close to the fitted erf."""
+    """After settling and 2 s of shear, the surface flow of the mini cell averaged over the next second
+    (40 snapshots) is the Fenistein–van Hecke erf profile: the fitted band centre lies between the inner
+    cylinder and the split; inside the band's inner flank (r < R_c − 2W, where the erf is below 0.003)
+    the grains are at rest and outside its outer flank (r > R_c + 2W) they co-rotate, each within three
+    standard errors of the measured noise (8 block means of the grains pooled over the zone; one bin holds
+    one or two grains, whose rattling alone gives ω/Ω = ±0.3 in a snapshot)."""
     from wetdem.analysis import erf_profile, fit_erf
     sim = wetdem.Simulation(wetdem.load_scene(MINI, {"simulation.progress": False}))
     sim.run(2.0)
-    profiles = []
-    for _ in range(10):
-        sim.run(0.1)
-        profiles.append(surface_profile(sim)[1])
-    r, ratio = surface_profile(sim)[0], np.nanmean(profiles, axis=0)
-    centre, width = fit_erf(r, ratio)
+    samples = []
+    for _ in range(40):
+        sim.run(0.025)
+        samples.append(surface_sample(sim))
     geo = sim.scene["geometry"]
+    edges = np.linspace(geo["inner_radius"], geo["outer_radius"], 21)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+
+    def binned(rho, ratio):
+        idx = np.digitize(rho, edges) - 1
+        return [ratio[idx == b].mean() if np.any(idx == b) else np.nan for b in range(len(centres))]
+
+    profile, profile_error = block_mean([binned(*s) for s in samples], 8)
+    centre, width = fit_erf(centres, profile)
     assert geo["inner_radius"] < centre < geo["split_radius"]
     assert 0.0 < width < 0.5 * (geo["outer_radius"] - geo["inner_radius"])
-    finite = np.isfinite(ratio)
-    assert finite.sum() >= 10
-    inner, outer = ratio[finite][0], ratio[finite][-1]   # next to the still inner and the turning outer cylinder
-    assert abs(inner) < 0.1 and abs(outer - 1.0) < 0.1
-    residual = ratio[finite] - erf_profile(r[finite], centre, width)
+    at_rest, at_rest_error = block_mean([ratio[rho < centre - 2 * width].mean() for rho, ratio in samples], 8)
+    turning, turning_error = block_mean([ratio[rho > centre + 2 * width].mean() for rho, ratio in samples], 8)
+    assert abs(at_rest) < 3 * at_rest_error, (at_rest, at_rest_error)
+    assert abs(turning - 1.0) < 3 * turning_error, (turning, turning_error)
+    finite = np.isfinite(profile)
+    assert finite.sum() >= 15
+    # the erf describes the averaged profile to a few per cent (measured: rms 0.03 against a noise of 0.025)
+    residual = profile[finite] - erf_profile(centres[finite], centre, width)
     assert np.sqrt(np.mean(residual ** 2)) < 0.1
     assert sim.liquid_balance()["total"] == pytest.approx(sim.scene["liquid"]["water_content"]
                                                          * np.sum(4 / 3 * np.pi * sim.particles.radii ** 3), rel=1e-12)
