@@ -21,14 +21,3 @@ def random_box_scene(n=300, periodic=(False, False, False), seed=3, friction=0.5
 @pytest.fixture
 def box_scene():
     return random_box_scene
-
-
-def load_peer(name):
-    """The peer runner studies/benchmarks/peers/NAME.py as a module (it is not part of the package)."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "studies" / "benchmarks" / "peers" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"wetdem_peer_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module

@@ -1,4 +1,4 @@
-"""The LIGGGHTS peer runner (studies/benchmarks/peers/liggghts.py): contact law and liquid bridges.
+"""The LIGGGHTS peer runner (wetdem/peers/liggghts.py): contact law and liquid bridges.
 
 Skipped when LIGGGHTS (Debian package ``liggghts``) is not installed; each start takes under a second.
 """
@@ -7,18 +7,15 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import load_peer
+
+from wetdem.peers import liggghts as peer
 
 pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS not installed")
 
 
-def _peer():
-    return load_peer("liggghts")
-
-
 def test_restitution_is_absolute_damping(tmp_path):
     """Head-on pair and wall impact: e against the linear spring-dashpot with absolute damping."""
-    res = _peer().check_damping_convention(workdir=tmp_path)
+    res = peer.check_damping_convention(workdir=tmp_path)
     m = 2000.0 * 4.0 / 3.0 * math.pi * 1.1e-3 ** 3
     for case, mij in (("pair", m / 2), ("wall", m)):
         beta = 0.002 / (2 * mij)
@@ -36,7 +33,7 @@ def test_migration_bridge_is_what_liggghts_computes(tmp_path):
     in the law and the rupture distance is θ_i θ_j / 2 in radians (the page: the mean). The rupture is at
     Lian's distance for that volume and angle."""
     from wetdem.capillary import soulie
-    res = _peer().check_capillary(workdir=tmp_path)
+    res = peer.check_capillary(workdir=tmp_path)
     liq, r = res["liquid"], res["radius"]
     film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * r ** 3
     assert res["film_volume"] == pytest.approx(film)

@@ -1,4 +1,4 @@
-"""The YADE peer runner (studies/benchmarks/peers/yade.py): contact law and walls.
+"""The YADE peer runner (wetdem/peers/yade.py): contact law and walls.
 
 Skipped when YADE (Debian package ``yade``) is not installed.  Each YADE start costs a second or
 two; the whole file runs in about ten seconds.
@@ -8,18 +8,15 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import load_peer
+
+from wetdem.peers import yade as peer
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="YADE not installed")
 
 
-def _peer():
-    return load_peer("yade")
-
-
 def test_restitution_and_pair_values(tmp_path):
     """Head-on pair and floor impact: e against the analytic spring-dashpot values."""
-    res = _peer().check_damping_convention(workdir=tmp_path)
+    res = peer.check_damping_convention(workdir=tmp_path)
     for case, wall in (("pair", False), ("wall", True)):
         r = res[case]
         # independent oracle: linear spring-dashpot with absolute damping, m_ij = m/2 or m
@@ -54,7 +51,7 @@ def test_floor_holds_particles_resting_on_it(tmp_path):
     np.savez(packing, positions=np.column_stack([x.ravel(), y.ravel(), z]),
              radii=np.full(x.size, r), box_lower=np.zeros(3),
              box_upper=np.array([edge, edge, 10 * r]), periodic=np.array([True, True, False]))
-    res = _peer().run_yade(packing, 2000, warmup=0, workdir=tmp_path / "run")
+    res = peer.run_yade(packing, 2000, warmup=0, workdir=tmp_path / "run")
     assert res["code"] == "yade" and res["n"] == n_side ** 2 and res["steps"] == 2000
     assert res["wall_contacts"] == n_side ** 2 and res["contacts_per_particle"] == 0
     assert res["particle_steps_per_s"] > 0
@@ -64,7 +61,6 @@ def test_fixed_bridge_is_the_yade_dialect(tmp_path):
     """The fixed-volume scene's bridge (ViscElCapMat, 20 nl, Willett analytic), read back from YADE on two
     separating spheres: force at every gap and rupture distance against wetdem's yade dialect."""
     from wetdem import capillary
-    peer = _peer()
     res = peer.check_capillary(workdir=tmp_path)
     liq, r = res["liquid"], res["radius"]
     gap, force = res["gap"], res["force"]

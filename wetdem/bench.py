@@ -27,7 +27,7 @@ LIQUID = {
     "fixed": {"mode": "fixed", "bridge_volume": 2e-11},
     # about 10 nl of film per particle, bridges up to 40 nl
     "migration": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11},
-    # the two scenes as the peers run them (studies/benchmarks/peers): YADE's conventions for the fixed
+    # the two scenes as the peers run them (wetdem.peers): YADE's conventions for the fixed
     # bridges (ViscElCapMat), LIGGGHTS' easo/capillary/viscous (Soulie's law) for the migration
     "fixed-yade": {"mode": "fixed", "bridge_volume": 2e-11, "dialect": "yade"},
     "migration-liggghts": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11,
@@ -206,19 +206,26 @@ def runs_of_case(liquids, peers):
     return [(None, m) for m in liquids] + [(p, m) for p in peers for m in liquids if m in PEER_SCENES[p]]
 
 
+def interleaved(sizes, threads, runs, repeats):
+    """The timed runs A B A B: (repeat, N, threads, peer or None, scene) with every case once per repeat,
+    so that the machine's drifts and noise hit all cases alike (``runs`` from :func:`runs_of_case`)."""
+    for rep in range(repeats):
+        for n in sizes:
+            for th in threads:
+                for peer, mode in runs:
+                    yield rep, n, th, peer, mode
+
+
 def _peer(name, packing, steps, threads, liquid="none", warmup=200):
-    """One timed run of a peer code (studies/benchmarks/peers: liggghts, yade) on the same packing, dry or
+    """One timed run of a peer code (wetdem.peers: liggghts, yade) on the same packing, dry or
     with the liquid scene ``liquid`` (one of PEER_SCENES[name])."""
-    here = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "studies", "benchmarks", "peers"))
-    if here not in sys.path:
-        sys.path.insert(0, here)
     if name not in PEER_SCENES:
         raise ValueError(f"unknown peer code {name!r}; known: {', '.join(PEER_SCENES)}")
     if name == "liggghts":      # run_liggghts and run_yade refuse a scene they do not have
-        from liggghts import run_liggghts
+        from .peers.liggghts import run_liggghts
         res = run_liggghts(packing, steps, threads=threads, processors="* * 1", liquid=liquid, warmup=warmup)
     else:
-        from yade import run_yade
+        from .peers.yade import run_yade
         res = run_yade(packing, steps, threads=threads, liquid=liquid, warmup=warmup)
     return dict(code=res["code"], n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
                 particle_steps_per_s=res["particle_steps_per_s"], us_per_particle_step=res["us_per_particle_step"])
@@ -258,18 +265,15 @@ def main(args):
     runs = runs_of_case(liquids, peers)
     packings = {n: settled_packing(n, args.cache) for n in sizes}
     results = []
-    for rep in range(args.repeats):
-        for n in sizes:
-            steps = args.steps or max(200, int(4e7 / n))
-            for th in threads:
-                for peer, mode in runs:
-                    if peer is None:
-                        r = measure(n, th, steps, packings[n], mode)
-                    else:
-                        r = _peer(peer, packings[n], steps, th, mode)
-                    r["repeat"] = rep
-                    results.append(r)
-                    print(json.dumps(r), flush=True)
+    for rep, n, th, peer, mode in interleaved(sizes, threads, runs, args.repeats):
+        steps = args.steps or max(200, int(4e7 / n))
+        if peer is None:
+            r = measure(n, th, steps, packings[n], mode)
+        else:
+            r = _peer(peer, packings[n], steps, th, mode)
+        r["repeat"] = rep
+        results.append(r)
+        print(json.dumps(r), flush=True)
     text = table(results)
     if args.compile:
         ct = compile_times()

@@ -46,22 +46,19 @@ def _wetdem_run(n, threads, steps, packing, liquid):
 
 
 def run(args):
-    from wetdem.bench import _peer, runs_of_case, settled_packing
+    from wetdem.bench import _peer, interleaved, runs_of_case, settled_packing
     sizes = [int(s) for s in args.sizes.split(",")]
     threads = [int(t) for t in args.threads.split(",")]
     runs = runs_of_case([m for m in args.liquid.split(",") if m], [p for p in args.peers.split(",") if p])
     packings = {n: settled_packing(n, args.cache) for n in sizes}
-    for rep in range(args.repeats):
-        for n in sizes:
-            for th in threads:
-                for peer, liquid in runs:
-                    if peer is None:
-                        row = _wetdem_run(n, th, max(100, int(WETDEM_PARTICLE_STEPS / n)), packings[n], liquid)
-                    else:
-                        budget = YADE_PARTICLE_STEPS if peer == "yade" else WETDEM_PARTICLE_STEPS
-                        steps = max(30, int(budget / n))
-                        row = _peer(peer, packings[n], steps, th, liquid, warmup=min(PEER_WARMUP, 2 * steps))
-                    _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
+    for rep, n, th, peer, liquid in interleaved(sizes, threads, runs, args.repeats):
+        if peer is None:
+            row = _wetdem_run(n, th, max(100, int(WETDEM_PARTICLE_STEPS / n)), packings[n], liquid)
+        else:
+            budget = YADE_PARTICLE_STEPS if peer == "yade" else WETDEM_PARTICLE_STEPS
+            steps = max(30, int(budget / n))
+            row = _peer(peer, packings[n], steps, th, liquid, warmup=min(PEER_WARMUP, 2 * steps))
+        _append(dict(row, tag=args.tag, repeat=rep, host=platform.node()))
 
 
 def memory(args):

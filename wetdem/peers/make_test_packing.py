@@ -10,7 +10,7 @@ particles are not settled: under gravity they fall, which is fine for timing.
 File format (what wetdem writes): ``positions`` (N,3) [m], ``radii`` (N) [m],
 ``box_lower`` (3), ``box_upper`` (3), ``periodic`` (3 bools).
 
-    python studies/benchmarks/peers/make_test_packing.py 5000 -o /tmp/pack5000.npz
+    python -m wetdem.peers.make_test_packing 5000 -o /tmp/pack5000.npz
 """
 
 from __future__ import annotations
