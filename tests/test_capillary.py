@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from wetdem import capillary as cap
+from wetdem import capillary_laws as laws
 from wetdem import dialects
 
 GAMMA = 0.0206          # N/m (the 2015 seed)
@@ -251,15 +252,15 @@ def test_wall_radius_conventions():
 
 def test_effective_radius_kernel():
     ra, rb = 1.0e-3, 1.5e-3
-    h, w, g = (cap.RADIUS_CONVENTIONS[k] for k in ("harmonic", "harmonic-wall-r", "geometric"))
-    assert cap.effective_radius(ra, rb, h) == pytest.approx(2 * ra * rb / (ra + rb), rel=1e-15)
-    assert cap.effective_radius(ra, rb, w) == pytest.approx(2 * ra * rb / (ra + rb), rel=1e-15)
-    assert cap.effective_radius(ra, rb, g) == pytest.approx(math.sqrt(ra * rb), rel=1e-15)
-    assert cap.effective_radius(ra, math.inf, h) == 2 * ra
-    assert cap.effective_radius(ra, math.inf, w) == ra
-    assert cap.effective_radius(ra, math.inf, g) == ra
-    assert cap.effective_radius(math.inf, ra, h) == 2 * ra
-    assert cap.effective_radius(ra, ra, h) == pytest.approx(ra, rel=1e-15)
+    h, w, g = (laws.RADIUS_CONVENTIONS[k] for k in ("harmonic", "harmonic-wall-r", "geometric"))
+    assert laws.effective_radius(ra, rb, h) == pytest.approx(2 * ra * rb / (ra + rb), rel=1e-15)
+    assert laws.effective_radius(ra, rb, w) == pytest.approx(2 * ra * rb / (ra + rb), rel=1e-15)
+    assert laws.effective_radius(ra, rb, g) == pytest.approx(math.sqrt(ra * rb), rel=1e-15)
+    assert laws.effective_radius(ra, math.inf, h) == 2 * ra
+    assert laws.effective_radius(ra, math.inf, w) == ra
+    assert laws.effective_radius(ra, math.inf, g) == ra
+    assert laws.effective_radius(math.inf, ra, h) == 2 * ra
+    assert laws.effective_radius(ra, ra, h) == pytest.approx(ra, rel=1e-15)
 
 
 def test_volume_zero_or_negative_gives_no_force():
@@ -274,11 +275,11 @@ def test_volume_zero_or_negative_gives_no_force():
 # kernels used by the engine
 # ---------------------------------------------------------------------------------------------
 def test_registries():
-    assert cap.MODEL_IDS == {"none": 0, "willett-numeric": 1, "willett-analytic": 2, "rabinovich": 3,
+    assert laws.MODEL_IDS == {"none": 0, "willett-numeric": 1, "willett-analytic": 2, "rabinovich": 3,
                              "lambert": 4, "weigert": 5, "soulie": 6}
-    assert cap.RUPTURE_IDS == {"lian": 0, "willett-15": 1}
-    assert cap.RADIUS_CONVENTIONS == {"harmonic": 0, "harmonic-wall-r": 1, "geometric": 2}
-    assert cap.OVERLAP_MODES == {"hold-law": 0, "constant": 1, "none": 2}
+    assert laws.RUPTURE_IDS == {"lian": 0, "willett-15": 1}
+    assert laws.RADIUS_CONVENTIONS == {"harmonic": 0, "harmonic-wall-r": 1, "geometric": 2}
+    assert laws.OVERLAP_MODES == {"hold-law": 0, "constant": 1, "none": 2}
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -295,18 +296,18 @@ def test_engine_bridge_force_agrees_with_the_law(model):
         dl = dialects.get_dialect(d)
         for overlap in range(3):
             lpar, lint = np.zeros(N_LPAR), np.zeros(N_LINT, np.int64)
-            lint[MODEL], lint[OVERLAP], lint[CONVENTION] = cap.MODEL_IDS[model], overlap, dl.radius_convention_id
+            lint[MODEL], lint[OVERLAP], lint[CONVENTION] = laws.MODEL_IDS[model], overlap, dl.radius_convention_id
             lint[SOULIE_EFFECTIVE] = int(dl.soulie_effective_radius)
             lpar[L_GAMMA], lpar[THETA] = GAMMA, th
-            lpar[CONTACT_COEFF] = cap.contact_force_coefficient(lint[MODEL], overlap, GAMMA, th)
+            lpar[CONTACT_COEFF] = laws.contact_force_coefficient(lint[MODEL], overlap, GAMMA, th)
             shortcut += lpar[CONTACT_COEFF] > 0
             law = _law(lpar, lint)
             for ra, rb in ((1.3e-3, 0.9e-3), (1.1e-3, math.inf)):
-                R = cap.effective_radius(ra, rb, dl.radius_convention_id)
+                R = laws.effective_radius(ra, rb, dl.radius_convention_id)
                 a, b = (R, R) if dl.soulie_effective_radius else (ra, rb)
                 for V in (1e-12, 3e-11, 2e-10):
                     for s in (-2e-5, -1e-9, 0.0, 3e-6):
-                        expected = cap.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
+                        expected = laws.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
                         engine = _touching_bridge_force if s < 0.0 else _bridge_force   # as the wall loop
                         assert engine(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
     assert shortcut > 0 or model not in ("willett-analytic", "lambert")
@@ -346,18 +347,18 @@ def test_pair_loop_applies_the_law(model):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_kernels_agree_with_public_function(model):
-    mid = cap.MODEL_IDS[model]
+    mid = laws.MODEL_IDS[model]
     V, ra, rb, thd = 3e-11, 1.3e-3, 0.9e-3, 15.0
     th = math.radians(thd)
     for d in DIALECTS:
         dl = dialects.get_dialect(d)
-        R = cap.effective_radius(ra, rb, dl.radius_convention_id)
+        R = laws.effective_radius(ra, rb, dl.radius_convention_id)
         a, b = (R, R) if dl.soulie_effective_radius else (ra, rb)
         for s in (-2e-5, 0.0, 3e-6, 4e-5):
-            k = cap.capillary_force(mid, dl.overlap_mode_id, s, V, R, a, b, GAMMA, th)
+            k = laws.capillary_force(mid, dl.overlap_mode_id, s, V, R, a, b, GAMMA, th)
             assert k == cap.force(model, s, V, ra, rb, GAMMA, thd, dialect=d)
             if s >= 0:
-                assert k == cap.bridge_force(mid, s, V, R, a, b, GAMMA, th)
+                assert k == laws.bridge_force(mid, s, V, R, a, b, GAMMA, th)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -370,7 +371,7 @@ def test_rupture_distance_lian():
         np.testing.assert_allclose(cap.rupture_distance(V, thd), (1 + th / 2) * np.cbrt(V), rtol=1e-14)
         np.testing.assert_allclose(cap.rupture_distance(V, thd, criterion="lian"),
                                    (1 + th / 2) * np.cbrt(V), rtol=1e-14)
-    assert cap.rupture_gap(cap.RUPTURE_IDS["lian"], 2e-11, math.radians(20), 1e-3) == \
+    assert laws.rupture_gap(laws.RUPTURE_IDS["lian"], 2e-11, math.radians(20), 1e-3) == \
         pytest.approx((1 + math.radians(20) / 2) * 2e-11 ** (1 / 3), rel=1e-14)
 
 
@@ -380,7 +381,7 @@ def test_rupture_distance_willett15():
     R = r_harm(ra, rb)
     want = (1 + th / 2) * (np.cbrt(V) + 0.1 * np.cbrt(V) ** 2 / R)
     assert cap.rupture_distance(V, thd, ra, rb, criterion="willett-15") == pytest.approx(want, rel=1e-14)
-    assert cap.rupture_gap(cap.RUPTURE_IDS["willett-15"], V, th, R) == pytest.approx(want, rel=1e-14)
+    assert laws.rupture_gap(laws.RUPTURE_IDS["willett-15"], V, th, R) == pytest.approx(want, rel=1e-14)
     # yade dialect: willett-15 by default, wall R = r
     assert cap.rupture_distance(V, thd, ra, rb, dialect="yade") == pytest.approx(want, rel=1e-14)
     wall = (1 + th / 2) * (np.cbrt(V) + 0.1 * np.cbrt(V) ** 2 / ra)
@@ -402,8 +403,8 @@ def test_rupture_distance_liggghts_cap():
     assert got[1] == pytest.approx(0.1 * (ra + rb)) and got[0] == pytest.approx(lian[0])
     with pytest.raises(ValueError):
         cap.rupture_distance(V, thd, dialect="liggghts")
-    assert cap.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.1) == pytest.approx(0.1 * (ra + rb))
-    assert cap.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.0) == pytest.approx(lian[1])
+    assert laws.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.1) == pytest.approx(0.1 * (ra + rb))
+    assert laws.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.0) == pytest.approx(lian[1])
 
 
 def test_rupture_zero_volume():
@@ -446,9 +447,9 @@ def test_bad_names_raise_value_error():
     with pytest.raises(ValueError, match=r"'Yade'.*'yade'"):
         dialects.get_dialect("Yade")
     with pytest.raises(ValueError, match="radius convention"):
-        cap.radius_convention_id("arithmetic")
+        dataclasses.replace(dialects.get_dialect("wetdem"), radius_convention="arithmetic")
     with pytest.raises(ValueError, match="overlap mode"):
-        cap.overlap_mode_id("hold")
+        dataclasses.replace(dialects.get_dialect("wetdem"), overlap_mode="hold")
     with pytest.raises(ValueError):
         cap.validity_warnings("lian", 2e-11, 1e-3, 20.0)
 
@@ -471,8 +472,8 @@ def test_validity_warnings():
     assert cap.validity_warnings("willett-analytic", np.array([1e-3, 0.5]) * R**3, R, 20.0) != []
     assert cap.validity_warnings("none", 1.0, R, 80.0) == []
     for m in MODELS:
-        info = cap.VALIDITY[m]
-        assert info["reference"] and "published" in info
+        law = laws.LAWS[m]
+        assert law.reference and law.validity.note and isinstance(law.validity.published, bool)
 
 
 # ---------------------------------------------------------------------------------------------

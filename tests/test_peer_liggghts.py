@@ -26,13 +26,13 @@ def test_restitution_is_absolute_damping(tmp_path):
 def test_migration_bridge_is_what_liggghts_computes(tmp_path):
     """The migration scene's bridge (cohesion easo/capillary/viscous), read back on two separating spheres.
 
-    The oracle is Soulié's law (wetdem.capillary.soulie, its own test checks it against the paper) with
+    The oracle is Soulié's law (wetdem.capillary_laws.soulie, its own test checks it against the paper) with
     what LIGGGHTS 3.8 computes rather than what its documentation page says, three differences measured
     here: the film is surfaceLiquidContent times the solid volume (the page: % of it); the bridge takes
     V_i (1 - sqrt(1 - r_j²/(r_i + r_j)²))/2 of each film (the page: 0.05 (V_i + V_j)); the contact angle
     in the law and the rupture distance is θ_i θ_j / 2 in radians (the page: the mean). The rupture is at
     Lian's distance for that volume and angle."""
-    from wetdem.capillary import soulie
+    from wetdem.capillary_laws import soulie
     res = peer.check_capillary(workdir=tmp_path)
     liq, r = res["liquid"], res["radius"]
     film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * r ** 3

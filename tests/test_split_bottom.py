@@ -2,6 +2,7 @@
 cell against the Fenistein–van Hecke form ω/Ω = ½ + ½ erf((r − R_c)/W)."""
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -61,9 +62,12 @@ def surface_sample(sim):
 
 def block_mean(values, n_blocks):
     """Mean of a time series of snapshot values and its standard error from ``n_blocks`` consecutive
-    block means (blocks longer than the velocity correlation time are about independent)."""
-    blocks = np.array([np.nanmean(b, axis=0) for b in np.array_split(np.asarray(values), n_blocks)])
-    return np.nanmean(values, axis=0), np.nanstd(blocks, axis=0, ddof=1) / np.sqrt(n_blocks)
+    block means (blocks longer than the velocity correlation time are about independent). A bin that no
+    grain visited is NaN."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # the mean of an empty bin
+        blocks = np.array([np.nanmean(b, axis=0) for b in np.array_split(np.asarray(values), n_blocks)])
+        return np.nanmean(values, axis=0), np.nanstd(blocks, axis=0, ddof=1) / np.sqrt(n_blocks)
 
 
 @pytest.mark.slow
@@ -98,8 +102,9 @@ def test_mini_cell_develops_a_surface_shear_band():
     assert abs(at_rest) < 3 * at_rest_error, (at_rest, at_rest_error)
     assert abs(turning - 1.0) < 3 * turning_error, (turning, turning_error)
     finite = np.isfinite(profile)
-    assert finite.sum() >= 15
-    # the erf describes the averaged profile to a few per cent (measured: rms 0.03 against a noise of 0.025)
+    assert finite.sum() >= 15      # the innermost bin, of one grain's width at r = R_i, may stay empty
+    # the erf describes the averaged profile to a few per cent (measured for seeds 1 and 2: rms 0.032 and 0.024
+    # against a noise of 0.025 per bin)
     residual = profile[finite] - erf_profile(centres[finite], centre, width)
     assert np.sqrt(np.mean(residual ** 2)) < 0.1
     assert sim.liquid_balance()["total"] == pytest.approx(sim.scene["liquid"]["water_content"]

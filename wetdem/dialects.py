@@ -24,17 +24,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from . import capillary as _cap
+from .capillary_laws import LAWS, OVERLAP_MODES, RADIUS_CONVENTIONS, RUPTURE_IDS, lookup
+from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 
-__all__ = ["Dialect", "DIALECTS", "get_dialect", "FORMATION_RULES", "FORMATION_ORDERS",
-           "RUPTURE_RULES"]
-
-#: formation rules (DESIGN 2.3): how a new bridge takes liquid from the two films
-FORMATION_RULES = ("equal-split", "whole-film", "film-fraction")
-#: order in which the formations of one step are applied
-FORMATION_ORDERS = ("batched", "sequential")
-#: rupture rules (DESIGN 2.3): where the liquid of a ruptured bridge goes
-RUPTURE_RULES = ("to-films", "own-share", "to-bridges", "fill-deficits", "proportional-exchange")
+__all__ = ["Dialect", "DIALECTS", "get_dialect"]
 
 
 @dataclass(frozen=True)
@@ -46,24 +39,24 @@ class Dialect:
     name:
         The dialect's name (a key of :data:`DIALECTS`).
     radius_convention:
-        Radius R that enters the force law (a key of ``capillary.RADIUS_CONVENTIONS``):
+        Radius R that enters the force law (a key of ``capillary_laws.RADIUS_CONVENTIONS``):
         ``harmonic`` R_h = 2 r1 r2/(r1 + r2), wall → 2 r; ``harmonic-wall-r`` R_h, wall → r;
         ``geometric`` sqrt(r1 r2), wall → r.
     overlap_mode:
         Capillary force while the particles overlap (gap < 0; a key of
-        ``capillary.OVERLAP_MODES``): ``hold-law`` the law's value at s = 0; ``constant``
+        ``capillary_laws.OVERLAP_MODES``): ``hold-law`` the law's value at s = 0; ``constant``
         2 pi R gamma cos(theta); ``none`` zero.
     normal_tension:
         Whether the viscous part of the normal contact force may pull (True), or the total
         elastic + viscous normal force is clipped at 0 (False; YADE's ViscoelasticPM, which gives
         e = 0.8838 instead of 0.8808 for the seed parameters).
     rupture_criterion:
-        Rupture gap s_c (a key of ``capillary.RUPTURE_IDS``): ``lian`` or ``willett-15``.
+        Rupture gap s_c (a key of ``capillary_laws.RUPTURE_IDS``): ``lian`` or ``willett-15``.
     rupture_cap_ratio:
         If not None, s_c is capped at ``rupture_cap_ratio * (r1 + r2)`` (LIGGGHTS: the interaction
         range r * maxSeparationDistanceRatio, recommended 1.1, so the cap ratio is 0.1).
     formation_rule:
-        How a bridge takes liquid on first contact (one of :data:`FORMATION_RULES`).
+        How a bridge takes liquid on first contact (a key of ``liquid_rules.FORMATION_RULES``).
     formation_order:
         ``batched`` (shares computed from the films at the start of the event pass, order
         independent) or ``sequential`` (each formation in pair order sees the films left by the
@@ -74,7 +67,7 @@ class Dialect:
         If not None, V_max = factor * min(r1, r2)^3 (YADE: 0.03); None: the scene's
         ``liquid.max_bridge_volume``.
     rupture_rule:
-        Where the liquid of a ruptured bridge goes (one of :data:`RUPTURE_RULES`).
+        Where the liquid of a ruptured bridge goes (a key of ``liquid_rules.RUPTURE_RULES``).
     rupture_bridge_fraction:
         For ``to-bridges``: the fraction chi of each particle's half spread over its other wet
         bridges (the rest, and any excess over V_max, go to the film).
@@ -105,17 +98,15 @@ class Dialect:
     source: str
 
     def __post_init__(self):
-        _cap.radius_convention_id(self.radius_convention)
-        _cap.overlap_mode_id(self.overlap_mode)
-        _cap.rupture_id(self.rupture_criterion)
+        for value, table, what in ((self.radius_convention, RADIUS_CONVENTIONS, "radius convention"),
+                                   (self.overlap_mode, OVERLAP_MODES, "overlap mode"),
+                                   (self.rupture_criterion, RUPTURE_IDS, "rupture criterion"),
+                                   (self.formation_rule, FORMATION_RULES, "formation rule"),
+                                   (self.formation_order, FORMATION_ORDERS, "formation order"),
+                                   (self.rupture_rule, RUPTURE_RULES, "rupture rule")):
+            lookup(value, table, what)
         if self.native_model is not None:
-            _cap.model_id(self.native_model)
-        for value, allowed, what in ((self.formation_rule, FORMATION_RULES, "formation rule"),
-                                     (self.formation_order, FORMATION_ORDERS, "formation order"),
-                                     (self.rupture_rule, RUPTURE_RULES, "rupture rule")):
-            if value not in allowed:
-                raise ValueError(f"unknown {what} {value!r}; valid: "
-                                 + ", ".join(repr(a) for a in allowed))
+            lookup(self.native_model, LAWS, "capillary model")
         if self.formation_rule == "film-fraction" and not self.bridge_volume_fraction:
             raise ValueError("formation rule 'film-fraction' needs bridge_volume_fraction > 0")
 
@@ -123,17 +114,17 @@ class Dialect:
     @property
     def radius_convention_id(self) -> int:
         """Kernel id of :attr:`radius_convention`."""
-        return _cap.RADIUS_CONVENTIONS[self.radius_convention]
+        return RADIUS_CONVENTIONS[self.radius_convention]
 
     @property
     def overlap_mode_id(self) -> int:
         """Kernel id of :attr:`overlap_mode`."""
-        return _cap.OVERLAP_MODES[self.overlap_mode]
+        return OVERLAP_MODES[self.overlap_mode]
 
     @property
     def rupture_criterion_id(self) -> int:
         """Kernel id of :attr:`rupture_criterion`."""
-        return _cap.RUPTURE_IDS[self.rupture_criterion]
+        return RUPTURE_IDS[self.rupture_criterion]
 
     def max_bridge_volume(self, r1, r2, default):
         """V_max [m^3] for a bridge between radii r1, r2: the dialect's rule, else ``default``."""

@@ -12,7 +12,7 @@ import math
 
 from numba import njit, prange
 
-from .capillary import MODEL_NONE, OVERLAP_NONE, capillary_force, effective_radius, rupture_gap_capped
+from .capillary_laws import MODEL_NONE, OVERLAP_NONE, capillary_force, effective_radius, rupture_gap_capped
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
@@ -60,7 +60,7 @@ def _bridge_force(ri, rj, gap, volume, law):
 @njit(cache=True, inline="always")
 def _touching_bridge_force(ri, rj, gap, volume, law):
     """Force [N] of a bridge between overlapping particles (gap < 0): C R where the overlap rule makes it
-    V-independent (``capillary.contact_force_coefficient``, one product), else the law out of line. The
+    V-independent (``capillary_laws.contact_force_coefficient``, one product), else the law out of line. The
     wall loop calls it; the pair loop writes the C R product out and leaves the law to ``_bridges_of``."""
     contact = law[8]
     if contact > 0.0:

@@ -33,8 +33,9 @@ import math
 import numpy as np
 from numba import njit
 
-from . import capillary
+from . import capillary_laws
 from .dialects import get_dialect
+from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 from .errors import SceneError
 
 Liquid = namedtuple("Liquid", [
@@ -62,9 +63,6 @@ MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULI
 N_LINT = 9
 
 FIXED, MIGRATION = 1, 2
-FORMATION_IDS = {"equal-split": 0, "whole-film": 1, "film-fraction": 2}
-ORDER_IDS = {"batched": 0, "sequential": 1}
-RUPTURE_RULE_IDS = {"to-films": 0, "own-share": 1, "to-bridges": 2, "fill-deficits": 3, "proportional-exchange": 4}
 FORM, BREAK = 1, 2
 # per-chunk event list length: one pair in EVENT_LIST_FRACTION particles per step (at least EVENT_LIST_MIN);
 # a step that flags more is handled by a scan of the whole list
@@ -90,6 +88,7 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     if table["mode"] == "none":
         return None
     sw, dialect = resolved_switches(table)
+    capillary_laws.freeze()      # the kernels compiled from here on hold the law tables as they are now
     lpar = np.zeros(N_LPAR)
     lint = np.zeros(N_LINT, np.int64)
     lpar[GAMMA] = table["surface_tension"]
@@ -102,16 +101,16 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     lpar[FILM_FRACTION] = dialect.bridge_volume_fraction or 0.0
     lpar[V_MAX_FACTOR] = dialect.max_bridge_volume_factor or 0.0
     lint[MODE] = FIXED if table["mode"] == "fixed" else MIGRATION
-    lint[MODEL] = capillary.MODEL_IDS[table["model"]]
+    lint[MODEL] = capillary_laws.MODEL_IDS[table["model"]]
     lint[OVERLAP] = dialect.overlap_mode_id
     lint[CONVENTION] = dialect.radius_convention_id
-    lint[RUPTURE] = capillary.RUPTURE_IDS[sw["rupture"]]
-    lint[FORMATION] = FORMATION_IDS[sw["formation"]]
-    lint[ORDER] = ORDER_IDS[sw["formation_order"]]
-    lint[RUPTURE_RULE] = RUPTURE_RULE_IDS[sw["rupture_rule"]]
+    lint[RUPTURE] = capillary_laws.RUPTURE_IDS[sw["rupture"]]
+    lint[FORMATION] = FORMATION_RULES[sw["formation"]]
+    lint[ORDER] = FORMATION_ORDERS[sw["formation_order"]]
+    lint[RUPTURE_RULE] = RUPTURE_RULES[sw["rupture_rule"]]
     lint[SOULIE_EFFECTIVE] = int(dialect.soulie_effective_radius)
     # force per effective radius of a touching bridge where it depends on R alone [N/m] (0: evaluate the law)
-    lpar[CONTACT_COEFF] = capillary.contact_force_coefficient(lint[MODEL], lint[OVERLAP], lpar[GAMMA], lpar[THETA])
+    lpar[CONTACT_COEFF] = capillary_laws.contact_force_coefficient(lint[MODEL], lint[OVERLAP], lpar[GAMMA], lpar[THETA])
     n = len(radii)
     film = np.zeros(n)
     if lint[MODE] == MIGRATION:
@@ -144,7 +143,7 @@ def largest_rupture_distance(scene, radii):
         volume = table["max_bridge_volume"]
     theta = math.radians(table["contact_angle_deg"])
     # the smallest effective radius gives the largest willett-15 distance (wall with R = r included)
-    return float(capillary.rupture_gap(capillary.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
+    return float(capillary_laws.rupture_gap(capillary_laws.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
 
 
 def check_liquid_table(scene):
@@ -248,10 +247,10 @@ def _return_liquid(p, half, k, nl, film, radius, lpar, rule, slots_k, slots_room
         film[p] += half
 
 
-RUPTURE_RULE_IDS_TO_BRIDGES = RUPTURE_RULE_IDS["to-bridges"]
-RUPTURE_RULE_IDS_FILL_DEFICITS = RUPTURE_RULE_IDS["fill-deficits"]
-RULE_OWN_SHARE = RUPTURE_RULE_IDS["own-share"]
-RULE_PROPORTIONAL = RUPTURE_RULE_IDS["proportional-exchange"]
+RUPTURE_RULE_IDS_TO_BRIDGES = RUPTURE_RULES["to-bridges"]
+RUPTURE_RULE_IDS_FILL_DEFICITS = RUPTURE_RULES["fill-deficits"]
+RULE_OWN_SHARE = RUPTURE_RULES["own-share"]
+RULE_PROPORTIONAL = RUPTURE_RULES["proportional-exchange"]
 FORM_EQUAL, FORM_WHOLE, FORM_FRACTION = 0, 1, 2
 
 

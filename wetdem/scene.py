@@ -17,7 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .capillary_laws import MODEL_IDS, RUPTURE_IDS
+from .dialects import DIALECTS
 from .errors import SceneError
+from .geometry.walls import WALL_KINDS
+from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 
 
 @dataclass(frozen=True)
@@ -31,7 +35,7 @@ class Key:
     low: float | None = None          # inclusive lower bound
     high: float | None = None         # inclusive upper bound
     positive: bool = False            # strictly > 0
-    choices: tuple = ()
+    choices: tuple = ()               # the valid names (a tuple, or a live dict whose keys are the names)
     auto: bool = False                # the string "auto" is accepted
     required: bool = False
 
@@ -71,7 +75,7 @@ REGION = Table({
 })
 
 WALL = Table({
-    "type": Key("choice", doc="wall primitive", choices=("plane", "cylinder"), required=True),
+    "type": Key("choice", doc="wall primitive", choices=tuple(WALL_KINDS), required=True),
     "point": Key("vec3", "m", "a point of the plane / of the cylinder axis", [0.0, 0.0, 0.0]),
     "normal": Key("vec3", "1", "plane: normal pointing into the granular side", [0.0, 0.0, 1.0]),
     "axis": Key("vec3", "1", "cylinder: axis direction", [0.0, 0.0, 1.0]),
@@ -121,10 +125,10 @@ SCHEMA = Table({
                     "films; migration: films on the particles feed the bridges", default="none",
                     choices=("none", "fixed", "migration")),
         "dialect": Key("choice", doc="conventions preset (wetdem.dialects)", default="wetdem",
-                       choices=("wetdem", "mercurydpm", "yade", "liggghts")),
-        "model": Key("choice", doc="capillary force law (wetdem.capillary)", default="willett-analytic",
-                     choices=("none", "willett-numeric", "willett-analytic", "rabinovich", "lambert", "weigert",
-                              "soulie")),
+                       choices=tuple(DIALECTS)),
+        # the live table: a law registered with capillary_laws.register_law is a choice too
+        "model": Key("choice", doc="capillary force law (wetdem.capillary_laws)", default="willett-analytic",
+                     choices=MODEL_IDS),
         "surface_tension": Key("float", "N/m", "liquid surface tension", 0.0206, positive=True),
         "contact_angle_deg": Key("float", "deg", "contact angle θ, in [0, 90)", 20.0, low=0.0, high=89.999),
         "bridge_volume": Key("float", "m^3", "fixed mode: volume of every bridge", positive=True),
@@ -134,14 +138,13 @@ SCHEMA = Table({
         "max_bridge_volume": Key("float", "m^3", "V_max: largest bridge (migration)", positive=True),
         "min_film_volume": Key("float", "m^3", "V_min: residual film never shared", 0.0, low=0.0),
         "rupture": Key("choice", doc="rupture distance; auto: the dialect's", default="auto",
-                       choices=("auto", "lian", "willett-15")),
+                       choices=("auto", *RUPTURE_IDS)),
         "formation": Key("choice", doc="formation rule; auto: the dialect's", default="auto",
-                         choices=("auto", "equal-split", "whole-film", "film-fraction")),
+                         choices=("auto", *FORMATION_RULES)),
         "formation_order": Key("choice", doc="batched or sequential; auto: the dialect's", default="auto",
-                               choices=("auto", "batched", "sequential")),
+                               choices=("auto", *FORMATION_ORDERS)),
         "rupture_rule": Key("choice", doc="where a ruptured bridge's liquid goes; auto: the dialect's",
-                            default="auto", choices=("auto", "to-films", "own-share", "to-bridges", "fill-deficits",
-                                                     "proportional-exchange")),
+                            default="auto", choices=("auto", *RUPTURE_RULES)),
         "bridge_fraction": Key("float", "1", "to-bridges: fraction χ of each half spread over the other bridges; "
                                "auto: the dialect's", "auto", low=0.0, high=1.0, auto=True),
         "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False),

@@ -15,7 +15,6 @@ from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
 from .liquid import largest_rupture_distance, make_liquid
-from .registry import active_models, interaction_range
 from .scene import Scene, load_scene
 from .species import pair_tables, shortest_contact_time
 from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
@@ -197,13 +196,12 @@ class Simulation:
             raise SceneError("simulation.dt", f"must be below t_c/5 = {self.contact_time / 5:.6g} s for a stable "
                              "contact integration", self.dt)
         self.friction = self._friction_on()
-        self.models = active_models(self.scene, self.friction)
-        if self.models["normal"].name == "none":
+        if self.scene["contact"]["normal"] == "none":
             self.tables = self.tables._replace(kn=0.0 * self.tables.kn, gn=0.0 * self.tables.gn)
         skin = sim_t["skin"]
         self.skin = 0.2 * float(np.mean(radii)) if skin == "auto" else skin
-        self.interaction_range = max(interaction_range(self.models, self.scene),
-                                     largest_rupture_distance(self.scene, radii))
+        # how far beyond touching a pair interacts [m]: the longest a bridge can stretch (0 when dry)
+        self.interaction_range = largest_rupture_distance(self.scene, radii)
         reach = self.skin + self.interaction_range
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)

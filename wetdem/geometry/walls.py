@@ -14,6 +14,8 @@ from ..state import Walls
 
 PLANE = 0
 CYLINDER = 1
+#: wall type name (scene key walls[].type) → kernel id (the branches of wall_distance)
+WALL_KINDS = {"plane": PLANE, "cylinder": CYLINDER}
 
 
 @njit(cache=True, inline="always")
@@ -167,7 +169,7 @@ def wall_tables(scene):
 def make_walls(tables, species_index, n_particles):
     """Walls arrays from wall dicts (``wall_tables``); the history arrays are sized for the particles."""
     n = len(tables)
-    kind = np.array([PLANE if w["type"] == "plane" else CYLINDER for w in tables], np.int32)
+    kind = np.array([WALL_KINDS[w["type"]] for w in tables], np.int32)
     direction = np.zeros((n, 3))
     for k, w in enumerate(tables):
         vec = np.asarray(w["normal"] if w["type"] == "plane" else w["axis"], float)
