@@ -538,7 +538,22 @@ def grid_for(sim):
                 bounds[a, side] = PERIODIC
             elif (a, side) in walls and np.isclose(edge, walls[(a, side)], rtol=0.0, atol=1e-12 + 1e-9 * abs(edge)):
                 bounds[a, side] = MIRROR
-    return FieldGrid(coords, ranges, bins, table["method"], width, bounds, wrap)
+    grid = FieldGrid(coords, ranges, bins, table["method"], width, bounds, wrap)
+    check_grid_memory(grid, table)
+    return grid
+
+
+def check_grid_memory(grid, table):
+    """SceneError before the accumulators are allocated when they would not fit in memory: the bins
+    (fields.bin_size) or the kernel's bin window (fields.width against the bin size)."""
+    from .memory import check_fits
+    bins = 8 * (N_CHANNELS + N_CLASSES) * math.prod(int(b) for b in grid.bins)
+    window = 8 * math.prod(int(k) for k in grid.kmax)
+    if bins >= window:
+        check_fits("fields.bin_size", 2 * bins, f"{math.prod(int(b) for b in grid.bins)} bins", table["bin_size"])
+    else:
+        check_fits("fields.width", 2 * window, f"a kernel window of {math.prod(int(k) for k in grid.kmax)} bins",
+                   table["width"])
 
 
 def study_bridge_volume(scene, radii):

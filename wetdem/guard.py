@@ -3,8 +3,9 @@ of the radius, energy growth without input, the liquid balance. None of them cha
 run with checks gives the same bits as one without); escaped particles are *kept* (nothing is deleted)
 and reported with their liquid, so the liquid balance never needs a 'lost' tally (docs/reliability.md).
 
-``Guard`` is an observer for ``Simulation.run`` (``wetdem run`` adds one): it warns once per new
-escape, keeps a record that series.nc reports (``n_outside``, ``liquid_outside``), and raises
+``Guard`` is an observer for ``Simulation.run`` (``wetdem run`` adds one): it raises
+:class:`~wetdem.errors.SimulationError` on a non-finite position, velocity, spin or film (never counted as
+an escape), warns once per new escape, keeps a record that series.nc reports (``n_outside``, ``liquid_outside``), and raises
 :class:`~wetdem.errors.SimulationError` on an overlap beyond ``simulation.max_overlap`` of the smaller
 radius (the contact law is meaningless there: the step is unstable or the input overlapped) and on a
 rise of the total mechanical energy (:func:`mechanical_energy`) beyond ``simulation.max_energy_growth``
@@ -18,6 +19,7 @@ from numba import njit
 
 from .engine import _bridge_force, _law, _rupture_gap
 from .errors import SimulationError
+from .liquid import MIGRATION
 from .geometry.walls import wall_distance
 from .state import image_position
 
@@ -40,16 +42,17 @@ def domain_bounds(scene, radii):
 
 
 def outside_mask(pos, bounds):
-    """True for each centre outside ``bounds`` (or not finite)."""
-    bad = ~np.isfinite(pos).all(axis=1)
+    """True for each finite centre outside ``bounds``. A non-finite centre is never "outside": it is a
+    SimulationError (:func:`finite_or_raise`, which the Guard and every compiled chunk run first)."""
     if bounds is None:
-        return bad
-    if bounds[0] == "box":
-        _, lower, upper = bounds
-        return bad | (pos < lower).any(axis=1) | (pos > upper).any(axis=1)
-    _, r_max, z_min, z_max = bounds
-    r = np.hypot(pos[:, 0], pos[:, 1])
-    return bad | (r > r_max) | (pos[:, 2] < z_min) | (pos[:, 2] > z_max)
+        return np.zeros(len(pos), bool)
+    with np.errstate(invalid="ignore"):
+        if bounds[0] == "box":
+            _, lower, upper = bounds
+            return (pos < lower).any(axis=1) | (pos > upper).any(axis=1)
+        _, r_max, z_min, z_max = bounds
+        r = np.hypot(pos[:, 0], pos[:, 1])
+        return (r > r_max) | (pos[:, 2] < z_min) | (pos[:, 2] > z_max)
 
 
 def particle_liquid(sim):
@@ -241,9 +244,11 @@ def likely_causes(sim):
 
 
 class Guard:
-    """Observer: escapes (reported, kept), overlap limit (between free particles: stops the run; with a
-    rough-wall particle, which its wall drives whatever the force: warned once), energy growth (stops the
-    run), liquid drift (warned once).
+    """Observer: a non-finite state (stops the run, :func:`finite_or_raise`), escapes (reported, kept),
+    overlap limit (between free particles: stops the run; with a rough-wall particle, which its wall drives
+    whatever the force: warned once), energy growth (stops the run), liquid drift in migration mode, where
+    the total is conserved (warned once; fixed-volume bridges create and remove liquid by definition, which
+    :func:`bridge_report` tells).
 
     Energy growth: with no energy input (:func:`energy_input`: no moving wall, no gravity along a periodic
     axis) the total mechanical energy E (:func:`mechanical_energy`: kinetic, gravity, contact springs,
@@ -261,6 +266,7 @@ class Guard:
     energy_off = "the guard predates the energy test"
     max_energy_growth = 0.0
     largest_energy_growth = 0.0
+    conserved = True                  # ... or before the drift check was limited to migration mode
 
     def __init__(self, sim, max_overlap=None, liquid_tolerance=1e-9, stream=None, max_energy_growth=None):
         self.bounds = domain_bounds(sim.scene, sim.P.radius)
@@ -275,6 +281,8 @@ class Guard:
         self.largest_overlap_fixed = 0.0  # pairs with a rough-wall (fixed) particle
         self._pinch_warned = False
         self.liquid0 = sim.liquid_balance()["total"]
+        self.conserved = sim.wet and sim.liquid.lint[0] == MIGRATION
+        self.tally0 = sim.liquid.tally.copy() if sim.wet else np.zeros(2, np.int64)
         self.largest_drift = 0.0
         self._drift_warned = False
         self.last_step = -1
@@ -297,6 +305,7 @@ class Guard:
     def __call__(self, sim):
         if sim.step_count == self.last_step:
             return
+        finite_or_raise(sim)
         self.last_step = sim.step_count
         out = outside_mask(sim.P.pos, self.bounds)
         self.n_outside = int(out.sum())
@@ -326,7 +335,7 @@ class Guard:
                           "the wall moves it whatever the force; warned once)")
         if self.energy_scale:
             self._check_energy(sim, sums)
-        if self.liquid0 > 0:
+        if self.conserved and self.liquid0 > 0:
             drift = abs(sim.liquid_balance()["total"] - self.liquid0) / self.liquid0
             self.largest_drift = max(self.largest_drift, drift)
             if drift > self.liquid_tolerance and not self._drift_warned:
@@ -348,16 +357,37 @@ class Guard:
                                   "is unstable")
 
 
+FINITE = (("P", "pos", "positions"), ("P", "vel", "velocities"), ("P", "omega", "angular velocities"),
+          ("liquid", "film", "film volumes"))
+
+
 def finite_or_raise(sim):
-    """SimulationError unless every position, velocity and angular velocity is finite."""
-    for name in ("pos", "vel", "omega"):
-        arr = getattr(sim.P, name)
+    """SimulationError unless every position, velocity, angular velocity and film volume (wet scenes) is
+    finite: the state is then unusable, and no checkpoint or saved state may hold it."""
+    for group, name, text in FINITE:
+        arr = getattr(sim, group)
+        if arr is None:
+            continue
+        arr = getattr(arr, name)
         if not np.isfinite(arr).all():
-            rows = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-            raise SimulationError(f"non-finite {name} of {len(rows)} particle(s) (first id {int(sim.P.ids[rows[0]])}) "
-                                  f"at t = {sim.time:.6g} s (dt = {sim.dt:.3g} s too large?)")
+            rows = np.flatnonzero(~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1))
+            raise SimulationError(f"non-finite {text} of {len(rows)} particle(s) (first id "
+                                  f"{int(sim.P.ids[rows[0]])}) at t = {sim.time:.6g} s (dt = {sim.dt:.3g} s too "
+                                  "large?)")
+
+
+def bridge_report(sim, guard):
+    """Fixed-volume bridges since the guard's start: one phrase with how many formed and ruptured and the
+    liquid they created and removed [m³] (fixed mode creates and removes liquid by definition); empty in
+    other modes."""
+    if not sim.wet or sim.liquid.lint[0] == MIGRATION:
+        return ""
+    formed, ruptured = (sim.liquid.tally - getattr(guard, "tally0", np.zeros(2, np.int64))).tolist()
+    volume = sim.scene["liquid"]["bridge_volume"]
+    return (f"fixed-volume bridges: {formed} formed (created {formed * volume:.3g} m^3), {ruptured} ruptured "
+            f"(removed {ruptured * volume:.3g} m^3)")
 
 
 __all__ = ["Guard", "domain_bounds", "outside_mask", "particle_liquid", "max_overlap_ratio", "overlap_ratios",
            "contact_sums", "mechanical_energy", "energy_scale", "energy_input", "likely_causes",
-           "finite_or_raise"]
+           "finite_or_raise", "bridge_report"]

@@ -147,10 +147,31 @@ def largest_rupture_distance(scene, radii):
     return float(capillary.rupture_gap(capillary.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
 
 
+def keys_without_effect(mode):
+    """The [liquid] keys that do nothing with ``liquid.mode = mode`` (their SCHEMA ``modes`` leave it out)."""
+    from .scene import SCHEMA
+    return [name for name, spec in SCHEMA.keys["liquid"].keys.items() if spec.modes and mode not in spec.modes]
+
+
+def check_mode_keys(table):
+    """SceneError for a [liquid] key given a value other than its default when the chosen mode ignores it
+    (a resolved scene, written back with every default, passes)."""
+    from .scene import SCHEMA
+    mode = table["mode"]
+    for name in keys_without_effect(mode):
+        spec = SCHEMA.keys["liquid"].keys[name]
+        if table[name] != spec.default:
+            where = " or ".join(f"'{m}'" for m in spec.modes)
+            raise SceneError(f"liquid.{name}", f"has no effect with liquid.mode = '{mode}' (it acts with "
+                             f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
+
+
 def check_liquid_table(scene):
-    """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key)."""
+    """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key): no key the mode
+    ignores, the volumes each mode needs."""
     table = scene["liquid"]
     mode = table["mode"]
+    check_mode_keys(table)
     if mode == "none":
         return
     if mode == "fixed" and not table["bridge_volume"]:

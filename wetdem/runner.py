@@ -201,6 +201,9 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         raise SimulationError(f"{exc} (while the scene was built and settled, before the first checkpoint; "
                               "likely causes: particles placed overlapping, or contacts too stiff for "
                               "simulation.dt)") from None
+    from .scene import check_duration
+    check_duration("simulation.duration" if duration is None else "--duration",
+                   scene["simulation"]["duration"] if duration is None else duration, sim.dt)
     duration = scene["simulation"]["duration"] if duration is None else duration
     run_steps = int(round(duration / sim.dt))
     series = SeriesRecorder(Guard(sim))
@@ -305,6 +308,9 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
     note = ""
     if guard is not None and guard.reported:
         note = f"; {len(guard.reported)} particle(s) left the domain (kept; series.nc n_outside)"
+    from .guard import bridge_report
+    from .simulation import settle_note
+    note += "".join(f"; {text}" for text in (bridge_report(sim, guard), settle_note(sim)) if text)
     how = "resumed, " if resumed else ""
     print(f"wetdem: {len(sim.particles)} particles, t = {sim.time:.4g} s, {sim.step_count} steps "
           f"({how}dt = {sim.dt:.3g} s); outputs in {out}/ ({', '.join(written)}){note}")

@@ -34,6 +34,7 @@ class Key:
     choices: tuple = ()
     auto: bool = False                # the string "auto" is accepted
     required: bool = False
+    modes: tuple = ()                 # [liquid]: the liquid.mode values in which the key acts (empty: all)
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ class TableList:
     table: Table
     doc: str = ""
 
+
+WET = ("fixed", "migration")      # the liquid modes with bridges
 
 MATERIAL = Table({
     "name": Key("str", doc="species name, used by particles.species and wall species", default="default"),
@@ -94,11 +97,12 @@ SCHEMA = Table({
         "steps_per_contact": Key("float", "1", "auto dt = t_c / this", 50.0, low=5.0),
         "gravity": Key("vec3", "m/s^2", "gravitational acceleration", [0.0, 0.0, -9.81]),
         "output_interval": Key("float", "s", "interval of series.nc rows", 1e-3, positive=True),
-        "seed": Key("int", "1", "random seed (generation, jitter)", 1, low=0),
+        "seed": Key("int", "1", "random seed (generation, jitter)", 1, low=0, high=2 ** 63 - 1),
         "threads": Key("int", "1", "numba threads; 0 = auto (one per 500 particles, up to all cores)", 0,
-                       low=0),
+                       low=0, high=4096),
         "skin": Key("float", "m", "Verlet skin; auto = 0.1 mean diameter", "auto", positive=True, auto=True),
-        "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0),
+        "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0,
+                             high=10 ** 9),
         "progress": Key("bool", doc="show a progress bar on stderr", default=True),
         "max_overlap": Key("float", "1", "wetdem run stops (keeping the last checkpoint) when a touching pair "
                            "overlaps by more than this fraction of the smaller radius; 0 = no check", 0.5,
@@ -121,30 +125,37 @@ SCHEMA = Table({
                     "films; migration: films on the particles feed the bridges", default="none",
                     choices=("none", "fixed", "migration")),
         "dialect": Key("choice", doc="conventions preset (wetdem.dialects)", default="wetdem",
-                       choices=("wetdem", "mercurydpm", "yade", "liggghts")),
+                       choices=("wetdem", "mercurydpm", "yade", "liggghts"), modes=WET),
         "model": Key("choice", doc="capillary force law (wetdem.capillary)", default="willett-analytic",
                      choices=("none", "willett-numeric", "willett-analytic", "rabinovich", "lambert", "weigert",
-                              "soulie")),
-        "surface_tension": Key("float", "N/m", "liquid surface tension", 0.0206, positive=True),
-        "contact_angle_deg": Key("float", "deg", "contact angle θ, in [0, 90)", 20.0, low=0.0, high=89.999),
-        "bridge_volume": Key("float", "m^3", "fixed mode: volume of every bridge", positive=True),
-        "film_volume": Key("float", "m^3", "migration: initial film volume per particle", low=0.0),
+                              "soulie"), modes=WET),
+        "surface_tension": Key("float", "N/m", "liquid surface tension", 0.0206, positive=True, modes=WET),
+        "contact_angle_deg": Key("float", "deg", "contact angle θ, in [0, 90)", 20.0, low=0.0, high=89.999,
+                                 modes=WET),
+        "bridge_volume": Key("float", "m^3", "fixed mode: volume of every bridge", positive=True,
+                             modes=("fixed",)),
+        "film_volume": Key("float", "m^3", "migration: initial film volume per particle", low=0.0,
+                           modes=("migration",)),
         "water_content": Key("float", "1", "migration: initial film as liquid volume per solid volume "
-                             "(instead of film_volume)", low=0.0),
-        "max_bridge_volume": Key("float", "m^3", "V_max: largest bridge (migration)", positive=True),
-        "min_film_volume": Key("float", "m^3", "V_min: residual film never shared", 0.0, low=0.0),
+                             "(instead of film_volume)", low=0.0, modes=("migration",)),
+        "max_bridge_volume": Key("float", "m^3", "V_max: largest bridge (migration)", positive=True,
+                                 modes=("migration",)),
+        "min_film_volume": Key("float", "m^3", "V_min: residual film never shared (migration)", 0.0, low=0.0,
+                               modes=("migration",)),
         "rupture": Key("choice", doc="rupture distance; auto: the dialect's", default="auto",
-                       choices=("auto", "lian", "willett-15")),
-        "formation": Key("choice", doc="formation rule; auto: the dialect's", default="auto",
-                         choices=("auto", "equal-split", "whole-film", "film-fraction")),
-        "formation_order": Key("choice", doc="batched or sequential; auto: the dialect's", default="auto",
-                               choices=("auto", "batched", "sequential")),
+                       choices=("auto", "lian", "willett-15"), modes=WET),
+        "formation": Key("choice", doc="formation rule of film-fed bridges; auto: the dialect's", default="auto",
+                         choices=("auto", "equal-split", "whole-film", "film-fraction"), modes=("migration",)),
+        "formation_order": Key("choice", doc="batched or sequential formation from the films; auto: the "
+                               "dialect's", default="auto", choices=("auto", "batched", "sequential"),
+                               modes=("migration",)),
         "rupture_rule": Key("choice", doc="where a ruptured bridge's liquid goes; auto: the dialect's",
                             default="auto", choices=("auto", "to-films", "own-share", "to-bridges", "fill-deficits",
-                                                     "proportional-exchange")),
+                                                     "proportional-exchange"), modes=("migration",)),
         "bridge_fraction": Key("float", "1", "to-bridges: fraction χ of each half spread over the other bridges; "
-                               "auto: the dialect's", "auto", low=0.0, high=1.0, auto=True),
-        "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False),
+                               "auto: the dialect's", "auto", low=0.0, high=1.0, auto=True, modes=("migration",)),
+        "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False,
+                         modes=WET),
     }),
     "material": MATERIAL,
     "species": TableList(MATERIAL, "several materials; replaces [material]"),
@@ -154,7 +165,7 @@ SCHEMA = Table({
         "velocities": Key("vec3s", "m/s", "initial velocities (default 0)"),
         "angular_velocities": Key("vec3s", "rad/s", "initial angular velocities (default 0)"),
         "species": Key("strs", doc="species name per particle (or one name for all)"),
-        "count": Key("int", "1", "number of generated particles", low=1),
+        "count": Key("int", "1", "number of generated particles", low=1, high=10 ** 10),
         "radius_min": Key("float", "m", "generated radii: lower bound", positive=True),
         "radius_max": Key("float", "m", "generated radii: upper bound", positive=True),
         "region": REGION,
@@ -273,6 +284,8 @@ def _check_value(path, spec, v):
         v = int(v)
         if spec.low is not None and v < spec.low:
             raise SceneError(path, f"must be >= {int(spec.low)}", v)
+        if spec.high is not None and v > spec.high:
+            raise SceneError(path, f"must be <= {int(spec.high)}", v)
         return v
     if kind == "bool":
         if not isinstance(v, bool):
@@ -365,6 +378,9 @@ def _apply_override(data, dotted, value):
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
             raise SceneError(path, "must be a table", node)
+    if value is None:                    # None: back to the key's default (wetdem.study switches liquid modes)
+        node.pop(parts[-1], None)
+        return
     value = parse_override_value(value)
     spec = table.keys.get(parts[-1])
     if isinstance(spec, Key) and spec.kind == "path" and isinstance(value, str):
@@ -395,10 +411,118 @@ class Scene:
         return dumps(self.data)
 
 
+BYTES_PER_PARTICLE = 2000     # memory of one particle in a Simulation: arrays, two neighbour lists, grid (about)
+
+
+def check_duration(key, duration, dt):
+    """SceneError naming ``key`` unless ``duration`` is at least one time step ``dt`` (else no step is run)."""
+    if not duration >= dt:
+        raise SceneError(key, f"must be at least one time step (dt = {dt:.6g} s); the run would take no step",
+                         duration)
+
+
+def _domain_depths(geo, pos):
+    """(names, depths): for each boundary of the domain that stops particles, how far each centre lies inside
+    it [m] (negative: outside) — the box faces of its non-periodic axes, or the split-bottom cell's bottom and
+    cylinders; empty without geometry."""
+    if geo["kind"] == "box":
+        names, depths = [], []
+        for a in range(3):
+            if not geo["periodic"][a]:
+                names += [f"the box face {'xyz'[a]} = {geo['lower'][a]:g}", f"the box face {'xyz'[a]} = {geo['upper'][a]:g}"]
+                depths += [pos[:, a] - geo["lower"][a], geo["upper"][a] - pos[:, a]]
+        return names, depths
+    if geo["kind"] == "split-bottom":
+        r = np.hypot(pos[:, 0], pos[:, 1])
+        return (["the bottom z = 0", f"the inner cylinder r = {geo['inner_radius']:g}",
+                 f"the outer cylinder r = {geo['outer_radius']:g}"],
+                [pos[:, 2], r - geo["inner_radius"], geo["outer_radius"] - r])
+    return [], []
+
+
+def _check_inside(geo, pos, radii, limit):
+    """Every explicit centre inside the domain (a periodic box along its periodic axes too; the cell's
+    sector), none overlapping a boundary by more than ``limit`` of its radius (0: no overlap limit)."""
+    where = "particles.positions"
+    if geo["kind"] == "box":
+        for a in range(3):
+            if geo["periodic"][a]:
+                bad = np.flatnonzero((pos[:, a] < geo["lower"][a]) | (pos[:, a] >= geo["upper"][a]))
+                if len(bad):
+                    raise SceneError(f"{where}[{bad[0]}]", f"outside the periodic box along {'xyz'[a]} "
+                                     f"([{geo['lower'][a]:g}, {geo['upper'][a]:g}) m)", pos[bad[0]].tolist())
+    if geo["kind"] == "split-bottom" and geo["sector_deg"] < 360.0:
+        phi = np.degrees(np.arctan2(pos[:, 1], pos[:, 0]))
+        bad = np.flatnonzero((phi < 0.0) | (phi >= geo["sector_deg"]))
+        if len(bad):
+            raise SceneError(f"{where}[{bad[0]}]", f"outside the sector 0 <= phi < geometry.sector_deg = "
+                             f"{geo['sector_deg']:g} deg of the cell", pos[bad[0]].tolist())
+    for name, depth in zip(*_domain_depths(geo, pos)):
+        out = np.flatnonzero(depth < 0.0)
+        if len(out):
+            raise SceneError(f"{where}[{out[0]}]", f"the centre lies outside {name} m", pos[out[0]].tolist())
+        ratio = (radii - depth) / radii
+        over = np.flatnonzero(ratio > limit) if limit > 0 else []
+        if len(over):
+            i = over[0]
+            raise SceneError(f"{where}[{i}]", f"overlaps {name} m by {ratio[i]:.3g} of its radius (limit "
+                             f"simulation.max_overlap = {limit:g})")
+
+
+def _overlapping_pairs(geo, pos, radii):
+    """(i, j, overlap / smaller radius) of every pair of explicit particles that overlap (i < j, sorted),
+    by a cKDTree search; a periodic box's axes wrap."""
+    from scipy.spatial import cKDTree
+    reach = 2.0 * float(radii.max())
+    if geo["kind"] == "box" and any(geo["periodic"]):
+        lower = np.array(geo["lower"], float)
+        length = np.array(geo["upper"], float) - lower
+        origin = np.where(geo["periodic"], lower, np.minimum(pos.min(axis=0), lower))
+        span = pos.max(axis=0) - origin + 2.0 * reach + 1.0      # a non-periodic axis never wraps
+        box = np.where(geo["periodic"], length, span)
+        shifted = pos - origin
+        tree = cKDTree(np.clip(shifted, 0.0, np.nextafter(box, 0.0)), boxsize=box)
+    else:
+        tree = cKDTree(pos)
+    pairs = tree.query_pairs(reach, output_type="ndarray")
+    if not len(pairs):
+        return pairs, np.zeros(0)
+    i, j = pairs[:, 0], pairs[:, 1]
+    delta = np.abs(pos[i] - pos[j])
+    if geo["kind"] == "box":
+        length = np.array(geo["upper"], float) - np.array(geo["lower"], float)
+        wrap = np.array(geo["periodic"], bool)
+        delta[:, wrap] = np.minimum(delta[:, wrap], length[wrap] - delta[:, wrap])
+    ratio = (radii[i] + radii[j] - np.linalg.norm(delta, axis=1)) / np.minimum(radii[i], radii[j])
+    keep = ratio > 0.0
+    order = np.lexsort((pairs[keep, 0], pairs[keep, 1]))
+    return pairs[keep][order], ratio[keep][order]
+
+
+def _check_positions(d):
+    """Explicit particles.positions: inside the domain (:func:`_check_inside`), no two centres coincident,
+    no pair overlapping by more than simulation.max_overlap of the smaller radius (0: only coincidence)."""
+    geo, parts = d["geometry"], d["particles"]
+    pos, radii = np.array(parts["positions"], float), np.array(parts["radii"], float)
+    limit = d["simulation"]["max_overlap"]
+    _check_inside(geo, pos, radii, limit)
+    pairs, ratio = _overlapping_pairs(geo, pos, radii)
+    for (i, j), x in zip(pairs, ratio):
+        small = min(radii[i], radii[j])
+        if x * small >= radii[i] + radii[j]:
+            raise SceneError(f"particles.positions[{j}]", f"has the same centre as particles.positions[{i}]",
+                             pos[j].tolist())
+        if limit > 0 and x > limit:
+            raise SceneError(f"particles.positions[{j}]", f"overlaps particles.positions[{i}] by {x:.3g} of the "
+                             f"smaller radius (limit simulation.max_overlap = {limit:g})")
+
+
 def _check_consistency(d, base_dir):
     sim, parts, geo = d["simulation"], d["particles"], d["geometry"]
     if isinstance(sim["dt"], float) and sim["dt"] >= sim["duration"] * 1e6:
         raise SceneError("simulation.dt", "is absurdly large compared with the duration", sim["dt"])
+    if isinstance(sim["dt"], float):
+        check_duration("simulation.duration", sim["duration"], sim["dt"])
     names = [s["name"] for s in (d["species"] or [d["material"]])]
     if len(set(names)) != len(names):
         raise SceneError("species", "names must be unique", names)
@@ -425,6 +549,9 @@ def _check_consistency(d, base_dir):
         for key in ("radius_min", "radius_max"):
             if parts[key] is None:
                 raise SceneError(f"particles.{key}", "is required with particles.count")
+        from .memory import check_fits
+        check_fits("particles.count", parts["count"] * BYTES_PER_PARTICLE, f"{parts['count']} particles",
+                   parts["count"])
         if parts["radius_min"] > parts["radius_max"]:
             raise SceneError("particles.radius_min", f"must not exceed radius_max ({parts['radius_max']})",
                              parts["radius_min"])
@@ -481,6 +608,8 @@ def _check_consistency(d, base_dir):
         if sum(x * x for x in vec) == 0.0:
             raise SceneError(f"walls[{i}].{'normal' if w['type'] == 'plane' else 'axis'}",
                              "must not be the zero vector", vec)
+    if explicit:
+        _check_positions(d)
 
 
 def _check_liquid(d):
@@ -489,12 +618,20 @@ def _check_liquid(d):
 
 
 def read_toml(path, key):
-    """The TOML file at ``path`` as a dict; a missing or malformed file is a SceneError naming ``key``."""
+    """The TOML file at ``path`` as a dict; a missing file, a folder, an unreadable file, text that is not
+    UTF-8 or not TOML is a SceneError naming ``key`` and the path."""
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise SceneError(key, "file not found", path) from None
+    except IsADirectoryError:
+        raise SceneError(key, "is a folder, not a TOML file", path) from None
+    except OSError as exc:
+        raise SceneError(key, f"cannot be read: {exc.strerror or exc}", path) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(key, f"is not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r})",
+                         path) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(key, f"is not valid TOML: {exc}", path) from None
 

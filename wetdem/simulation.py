@@ -16,7 +16,8 @@ from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
 from .liquid import largest_rupture_distance, make_liquid
 from .registry import active_models, interaction_range
-from .scene import Scene, load_scene
+from .guard import finite_or_raise
+from .scene import Scene, check_duration, load_scene
 from .species import pair_tables, shortest_contact_time
 from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
 from .threads import choose_threads
@@ -38,6 +39,8 @@ class ParticleView:
         values = np.asarray(values, float)
         if values.shape != arr.shape:
             raise ValueError(f"{name}: expected shape {arr.shape}, got {values.shape}")
+        if not np.isfinite(values).all():
+            raise ValueError(f"{name}: every value must be finite")
         arr[:] = values[self._sim.P.ids]
 
     def __len__(self):
@@ -105,7 +108,7 @@ class ParticleView:
         if self._sim.liquid is None or self._sim.liquid.lint[0] != 2:
             raise ValueError("film_volumes: only a migration scene (liquid.mode = 'migration') has films")
         values = np.asarray(values, float)
-        if values.shape != self._sim.liquid.film.shape or np.any(values < 0):
+        if values.shape != self._sim.liquid.film.shape or not np.all(values >= 0) or not np.isfinite(values).all():
             raise ValueError("film_volumes: need one non-negative volume [m³] per particle")
         self._sim.liquid.film[:] = values[self._sim.P.ids]
 
@@ -152,6 +155,16 @@ def _initial_particles(scene, species_index, state=None):
         spc = np.array([species_index[s] for s in names], np.int32)
     spc[carrier >= 0] = species_index[geo["wall_species"] or first]
     return pos, radii, vel, omega, spc, carrier, history
+
+
+def settle_note(sim):
+    """One line on a settling that did not reach its threshold (empty when it did or there was none)."""
+    if sim.settled is not False:
+        return ""
+    moving = max(1, int((sim.P.inv_mass > 0.0).sum()))
+    return (f"particles.settle_max_time: settling stopped at t = {sim.time:.6g} s with the kinetic energy per "
+            f"particle at {sim.settled_kinetic_energy / moving:.3g} J, still above particles.settle_kinetic_energy "
+            f"= {sim.settle_threshold:.3g} J (not settled)")
 
 
 class Simulation:
@@ -236,6 +249,7 @@ class Simulation:
         self._warn_validity(radii)
         self.step_count = 0
         self.start_time = 0.0
+        self.settled = None            # after settle(): whether the kinetic energy fell below its threshold
         if restart is not None:   # a checkpoint (wetdem.io.checkpoint): every engine array as it was saved
             from .io.checkpoint import restore_checkpoint
             restore_checkpoint(self, restart)
@@ -375,12 +389,7 @@ class Simulation:
             pending = self._check_status(status)
             if not pending and status != engine.OK:
                 break
-        self._check_finite()
-
-    def _check_finite(self):
-        if not np.isfinite(self.P.pos).all() or not np.isfinite(self.P.vel).all():
-            raise SimulationError(f"non-finite positions or velocities at t = {self.time:.6g} s "
-                                  f"(dt = {self.dt:.3g} s too large?)")
+        finite_or_raise(self)
 
     def run(self, duration=None, observers=(), progress=None):
         """Run for ``duration`` seconds (default: the scene's simulation.duration); each observer is
@@ -388,7 +397,9 @@ class Simulation:
         an attribute ``interval_steps``, at the start, at every multiple of that many steps and at the end
         (chunks stop there too; wetdem.fields.FieldRecorder, wetdem.io.vtk.VtkWriter)."""
         from .progress import Progress
+        key = "simulation.duration" if duration is None else "duration"
         duration = self.scene["simulation"]["duration"] if duration is None else duration
+        check_duration(key, duration, self.dt)
         total_steps = int(round(duration / self.dt))
         show = self.scene["simulation"]["progress"] if progress is None else progress
         bar = Progress(total_steps, self.dt, len(self.particles), enabled=show)
@@ -440,12 +451,18 @@ class Simulation:
             threshold = 1e-6 * m * g * 2.0 * np.mean(self.P.radius[moving])
         t_end = self.time + parts["settle_max_time"]
         check = max(1, int(round(1e-3 / self.dt)))
+        self.settled = False
         while self.time < t_end:
             self.advance(check)
             if self.kinetic_energy() / max(1, moving.sum()) < threshold and self.time > 20 * self.contact_time:
+                self.settled = True
                 break
         self.settled_kinetic_energy = self.kinetic_energy()
+        self.settle_threshold = float(threshold)
         self.step_count_settled = self.step_count
+        if not self.settled:
+            import warnings
+            warnings.warn(settle_note(self), stacklevel=3)
 
     # ---- observables -----------------------------------------------------------------------------
     def kinetic_energy(self):

@@ -188,9 +188,8 @@ def plan(study):
 
     def fixed_run(volume, dialect, extra):
         name = f"dry-{dialect}" if volume == 0 else f"fixed-{dialect}-{_nl(volume)}"
-        over = {"liquid.dialect": dialect}
-        over.update({"liquid.mode": "none"} if volume == 0 else {"liquid.mode": "fixed",
-                                                                "liquid.bridge_volume": volume})
+        over = mode_overrides("none") if volume == 0 else dict(mode_overrides("fixed"), **{
+            "liquid.dialect": dialect, "liquid.bridge_volume": volume})
         over.update(extra)
         return {"name": name, "mode": "fixed", "dialect": dialect, "bridge_volume": volume, "overrides": over,
                 "match": None}
@@ -206,8 +205,8 @@ def plan(study):
             if matched not in names:
                 add(fixed_run(volume, mi["match_dialect"], sw["set"] if sw else {}))
             for dialect in mi["dialect"]:
-                over = {"liquid.mode": "migration", "liquid.dialect": dialect,
-                        "liquid.max_bridge_volume": mi["max_bridge_volume_factor"] * volume}
+                over = dict(mode_overrides("migration"), **{
+                    "liquid.dialect": dialect, "liquid.max_bridge_volume": mi["max_bridge_volume_factor"] * volume})
                 over.update(mi["set"])
                 add({"name": f"migration-{dialect}-{_nl(volume)}", "mode": "migration", "dialect": dialect,
                      "bridge_volume": volume, "overrides": over, "match": matched})
@@ -215,6 +214,13 @@ def plan(study):
         add({"name": run["name"], "mode": run["mode"], "dialect": None, "bridge_volume": None,
              "overrides": dict(run["set"]), "match": None})
     return runs
+
+
+def mode_overrides(mode):
+    """Overrides that switch the scene to ``liquid.mode = mode``: the mode, and the keys that mode ignores
+    back to their defaults (None), so that a migration scene can be run fixed or dry."""
+    from .liquid import keys_without_effect
+    return {"liquid.mode": mode, **{f"liquid.{name}": None for name in keys_without_effect(mode)}}
 
 
 # ---- one run, in a worker -----------------------------------------------------------------------------
@@ -269,7 +275,7 @@ def settle_task(study):
         from .simulation import Simulation
         folder = os.path.join(study["out"], "settle")
         over = dict(study["set"])
-        over.update({"liquid.mode": "none", "particles.settle": True})
+        over.update(mode_overrides("none"), **{"particles.settle": True})
         over.update(study["settle"]["set"])
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..state import empty_neighbor_list
-from .state_file import state_arrays, write_npz
+from .state_file import state_arrays, validate_state, write_npz
 
 FORMAT = "wetdem-checkpoint"
 VERSION = 1
@@ -63,7 +63,9 @@ def checkpoint_arrays(sim, meta=None, recorders=None):
                 dt=float(sim.dt), threads=int(sim.threads), n_chunks=int(sim.F.force.shape[0]),
                 n_particles=int(len(sim.P.radius)), n_pairs=m, capacity=int(len(sim.NL.j)),
                 step_count_settled=int(getattr(sim, "step_count_settled", -1)),
-                settled_kinetic_energy=float(getattr(sim, "settled_kinetic_energy", 0.0)))
+                settled_kinetic_energy=float(getattr(sim, "settled_kinetic_energy", 0.0)),
+                settle_reached=getattr(sim, "settled", None),
+                settle_threshold=float(getattr(sim, "settle_threshold", 0.0)))
     info.setdefault("scene", sim.scene.to_toml())
     arrays["checkpoint_format"] = np.array(FORMAT)
     arrays["meta"] = np.array(json.dumps(info))
@@ -100,6 +102,7 @@ def load_checkpoint(path):
     meta = json.loads(str(out["meta"]))
     if meta.get("version") != VERSION:
         raise SceneError("--resume", f"checkpoint version {meta.get('version')} is not {VERSION}", path)
+    validate_state(out, "--resume", path)
     out["meta"] = meta
     return out
 
@@ -165,3 +168,5 @@ def restore_checkpoint(sim, ckpt):
     if meta.get("step_count_settled", -1) >= 0:
         sim.step_count_settled = int(meta["step_count_settled"])
         sim.settled_kinetic_energy = float(meta["settled_kinetic_energy"])
+        sim.settled = meta.get("settle_reached")
+        sim.settle_threshold = float(meta.get("settle_threshold", 0.0))

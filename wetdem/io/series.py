@@ -12,6 +12,10 @@ COLUMNS = {
     "n_contacts": ("1", "touching particle-particle pairs"),
     "n_wall_contacts": ("1", "touching particle-wall pairs"),
     "n_bridges": ("1", "capillary bridges (touching or stretched)"),
+    "bridges_formed": ("1", "bridges formed since the simulation began (fixed mode: each created "
+                       "liquid.bridge_volume of liquid)"),
+    "bridges_ruptured": ("1", "bridges ruptured since the simulation began (fixed mode: each removed "
+                         "liquid.bridge_volume of liquid)"),
     "kinetic_energy": ("J", "translational plus rotational kinetic energy"),
     "neighbor_builds": ("1", "neighbour-list builds so far"),
     "n_outside": ("1", "particles outside the domain (kept in the run; wetdem.guard)"),
@@ -42,6 +46,9 @@ class SeriesRecorder:
         self.rows["n_contacts"].append(sim.n_contacts())
         self.rows["n_wall_contacts"].append(sim.n_wall_contacts())
         self.rows["n_bridges"].append(sim.n_bridges())
+        tally = sim.liquid.tally if sim.wet else (0, 0)
+        self.rows["bridges_formed"].append(int(tally[0]))
+        self.rows["bridges_ruptured"].append(int(tally[1]))
         self.rows["kinetic_energy"].append(sim.kinetic_energy())
         self.rows["neighbor_builds"].append(int(sim.counters[1]))
         self.rows["n_outside"].append(0 if self.guard is None else self.guard.n_outside)

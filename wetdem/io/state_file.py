@@ -8,12 +8,106 @@ static friction.
 """
 import numpy as np
 
+from ..errors import SceneError
 from ..state import NO_IMAGE, inverse_image
 from .atomic import atomic_path
 
+# the arrays of a saved state: shape (n: particles, m: pairs, None: any length), dtype kinds, required
+ARRAYS = {
+    "positions": (("n", 3), "f", True),
+    "velocities": (("n", 3), "f", True),
+    "angular_velocities": (("n", 3), "f", True),
+    "radii": (("n",), "f", True),
+    "species": (("n",), "iu", True),
+    "species_names": ((None,), "U", True),
+    "time": ((), "f", True),
+    "pairs": (("m", 2), "iu", True),
+    "pair_xi": (("m", 3), "f", True),
+    "pair_touch": (("m",), "iub", False),
+    "pair_bridge": (("m",), "f", False),
+    "pair_share": (("m", 2), "f", False),
+    "pair_image": (("m",), "iu", False),
+    "carrier": (("n",), "iu", False),
+    "forces": (("n", 3), "f", False),
+    "torques": (("n", 3), "f", False),
+    "film_volumes": (("n",), "f", False),
+    "liquid_mode": ((), "U", False),
+    "wall_touch": (("n", None), "iub", False),
+    "wall_xi": (("n", None, 3), "f", False),
+    "wall_bridge": (("n", None), "f", False),
+}
+NON_NEGATIVE = ("film_volumes", "pair_bridge", "pair_share", "wall_bridge")
+
+
+def _check_shape(name, arr, sizes):
+    """'' when ``arr`` has the dtype kind and shape of ARRAYS[name] (``sizes``: n, m), else what is wrong."""
+    shape, kinds, _ = ARRAYS[name]
+    if arr.dtype.kind not in kinds:
+        return f"has dtype {arr.dtype}, needs {'/'.join({'f': 'float', 'i': 'int', 'u': 'unsigned', 'b': 'bool', 'U': 'str'}[k] for k in kinds)}"
+    want = tuple(sizes.get(d, d) for d in shape)
+    if len(arr.shape) != len(want) or any(w is not None and a != w for a, w in zip(arr.shape, want)):
+        shown = "(" + ", ".join("any" if w is None else str(w) for w in want) + ("," if len(want) == 1 else "") + ")"
+        return f"has shape {arr.shape}, needs {shown} for {sizes['n']} particles" + \
+            (f" and {sizes['m']} pairs" if "m" in shape else "")
+    return ""
+
+
+def _state_problem(state):
+    """'<array>: <what is wrong>' for the first problem of a loaded state, or '' when it is usable:
+    required arrays present, dtypes and shapes against the particle and pair counts, every float finite,
+    radii > 0, films and bridge volumes >= 0, species rows within species_names, pairs of two different
+    particles within range, torques with forces, films in a migration state."""
+    missing = [name for name, (_, _, required) in ARRAYS.items() if required and name not in state]
+    if state.get("forces") is not None and "torques" not in state:
+        missing.append("torques")
+    if "liquid_mode" in state and str(state["liquid_mode"]) == "migration" and "film_volumes" not in state:
+        missing.append("film_volumes")
+    if missing:
+        return f"{missing[0]}: missing (a saved state holds {', '.join(n for n, a in ARRAYS.items() if a[2])})"
+    radii, pairs = np.asarray(state["radii"]), np.asarray(state["pairs"])
+    if radii.ndim != 1:
+        return f"radii: has shape {radii.shape}, needs one radius per particle (n,)"
+    sizes = {"n": len(radii), "m": len(pairs) if pairs.ndim == 2 else -1}
+    for name in ARRAYS:
+        if name in state:
+            problem = _check_shape(name, np.asarray(state[name]), sizes)
+            if problem:
+                return f"{name}: {problem}"
+    for name, (_, kinds, _) in ARRAYS.items():
+        if name in state and kinds == "f":
+            bad = ~np.isfinite(state[name])
+            if bad.any():
+                return f"{name}: {int(bad.sum())} value(s) not finite (first at {np.argwhere(bad)[0].tolist()})"
+    if not (radii > 0).all():
+        return f"radii: must be > 0 [m] (radii[{int(np.argmin(radii))}] = {radii.min():g})"
+    for name in NON_NEGATIVE:
+        if name in state and np.size(state[name]) and np.min(state[name]) < 0:
+            return f"{name}: must be >= 0 [m^3] (smallest {np.min(state[name]):g})"
+    k = len(state["species_names"])
+    species = state["species"]
+    if len(species) and (species.min() < 0 or species.max() >= k):
+        return f"species: rows must lie in 0..{k - 1} (species_names has {k}); found {int(species.min())}..{int(species.max())}"
+    if len(pairs) and (pairs.min() < 0 or pairs.max() >= sizes["n"]):
+        return f"pairs: indices must lie in 0..{sizes['n'] - 1}; found {int(pairs.min())}..{int(pairs.max())}"
+    if len(pairs) and (pairs[:, 0] == pairs[:, 1]).any():
+        return f"pairs: pair {int(np.argmax(pairs[:, 0] == pairs[:, 1]))} joins a particle to itself"
+    if "carrier" in state and len(state["carrier"]) and state["carrier"].min() < -1:
+        return f"carrier: must be -1 (free) or a wall index >= 0; found {int(state['carrier'].min())}"
+    return ""
+
+
+def validate_state(state, key, path):
+    """SceneError(key, '<array>: <what is wrong>', path) unless ``state`` is a usable saved state."""
+    problem = _state_problem(state)
+    if problem:
+        raise SceneError(key, problem, path)
+
 
 def state_arrays(sim):
-    """The arrays of a saved state (user numbering), as a dict for ``np.savez``."""
+    """The arrays of a saved state (user numbering), as a dict for ``np.savez``; SimulationError when the
+    state is not finite (nothing that is not finite is ever saved)."""
+    from ..guard import finite_or_raise
+    finite_or_raise(sim)
     parts = sim.particles
     pairs, touch, xi, bridge, share, image = sim.history_pairs(with_images=True)
     arrays = dict(positions=parts.positions, velocities=parts.velocities,
@@ -47,9 +141,16 @@ def save_state(path, sim):
     write_npz(path, state_arrays(sim))
 
 
-def load_state(path):
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+def load_state(path, key="particles.start"):
+    """A saved state's arrays (a dict), validated (:func:`validate_state`); an unreadable or unusable file
+    is a SceneError naming ``key`` and the path."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+    except Exception as exc:      # not a zip, truncated, a pickled object array ...
+        raise SceneError(key, f"is not a readable saved state (.npz): {type(exc).__name__}: {exc}", path) from None
+    validate_state(state, key, path)
+    return state
 
 
 def restore_history(sim, state):
