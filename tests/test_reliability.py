@@ -321,12 +321,15 @@ def test_escaped_particle_is_reported_with_its_liquid():
 
 
 def test_excessive_overlap_stops_the_run(tmp_path):
-    data = small_scene()
-    data["particles"] = {"positions": [[0.01, 0.01, 0.01], [0.0112, 0.01, 0.01]], "radii": [1e-3, 1e-3]}
+    """Two particles thrown at each other at 6 m/s overlap by more than half a radius during the run (placed
+    overlapping, they are refused before it: tests/test_validation.py)."""
+    data = small_scene(output_interval=2e-5, duration=0.001)
+    data["particles"] = {"positions": [[0.01, 0.01, 0.01], [0.0125, 0.01, 0.01]], "radii": [1e-3, 1e-3],
+                         "velocities": [[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]}
     scene = tmp_path / "scene.toml"
     scene.write_text(dumps(data))
     rc, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "run"), "--quiet"])
-    assert rc == 3 and "simulation.max_overlap" in err and err.count("\n") == 1
+    assert rc == 3 and "simulation.max_overlap" in err and err.count("\n") == 1, err
     rc, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "run2"), "--quiet",
                           "--set", "simulation.max_overlap=0"])
     assert rc == 0, err
@@ -351,6 +354,8 @@ def _bad_values(spec):
         out = [1.5, "x", True]
         if spec.low is not None:
             out.append(int(spec.low) - 1)
+        if spec.high is not None:
+            out.append(int(spec.high) + 1)
     elif kind == "bool":
         out = [1, "true", 0.0]
         if spec.auto:
