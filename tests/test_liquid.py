@@ -181,7 +181,7 @@ def test_event_pass_deterministic(threads):
 
 def test_fixed_mode_every_contact_gets_the_volume():
     sim = wetdem.Simulation(shaken_wet_scene(rules={"mode": "fixed", "bridge_volume": 1e-11,
-                                                    "water_content": None}))
+                                                    "water_content": None, "max_bridge_volume": None}))
     shake(sim, 3000)
     _, volumes = sim.bridges()
     assert len(volumes) > 10 and np.all(volumes == 1e-11)
