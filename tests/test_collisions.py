@@ -1,5 +1,5 @@
 """Binary and oblique collisions against the analytic spring-dashpot solution, rigid-body impulse
-theory and an independent ODE oracle (DESIGN 2.1 and 6; Chung & Ooi, Granular Matter 13 (2011) 643,
+theory and an independent ODE oracle (docs/model.md; Chung & Ooi, Granular Matter 13 (2011) 643,
 tests 3-5).
 
 Every expected value is derived here from the equations of motion, never taken from a wetdem run, and
@@ -16,7 +16,7 @@ The overlap returns to zero at t_c = π/ω, where δ'(t_c) = −v0 e^{−β t_c}
 Numerical error expected of velocity Verlet with a dashpot evaluated at the half-step velocity and a
 contact that starts and ends inside a step: O(β dt) from the dashpot (the force jumps to γ v0 at first
 touch), O((ω dt)²) from the kinks of the force at touch and release. The tolerances below are
-tol_e = 2 β dt + (ω dt)², which for the seed pair at dt = t_c/50 is 9e-3 (the "< 1e-2" of DESIGN 6).
+tol_e = 2 β dt + (ω dt)², which for the seed pair at dt = t_c/50 is 9e-3 (below the 1e-2 that docs/model.md promises).
 """
 import math
 
@@ -27,7 +27,7 @@ from scipy.integrate import solve_ivp
 import wetdem
 from wetdem.species import contact_time, restitution
 
-# seed material (DESIGN 2.1), μ = 0.5
+# seed material (docs/model.md), μ = 0.5
 R = 0.0011
 RHO = 2000.0
 KN, KT, GN, GT, MU = 110.0, 12.0, 0.002, 0.0005, 0.5

@@ -1,4 +1,4 @@
-"""Conservation laws of the integrator and the contact forces (DESIGN 2.1 and 6).
+"""Conservation laws of the integrator and the contact forces (docs/model.md).
 
 - Undamped, frictionless spheres in a periodic box: kinetic + elastic energy (½ k_n δ², computed here
   from positions and radii by a brute-force minimum-image pair search) stays bounded.

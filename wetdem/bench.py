@@ -23,7 +23,7 @@ DIAMETER = 2.2e-3
 
 LIQUID = {
     "none": {"mode": "none"},
-    # 20 nl per bridge (DESIGN 2.1: V_b from 0 to 200 nl)
+    # 20 nl per bridge (the wetting studies sweep V_b from 0 to 200 nl)
     "fixed": {"mode": "fixed", "bridge_volume": 2e-11},
     # about 10 nl of film per particle, bridges up to 40 nl
     "migration": {"mode": "migration", "water_content": 0.0018, "max_bridge_volume": 4e-11},
