@@ -1,7 +1,7 @@
 """Capillary bridge force laws, rupture distances, overlap rules and dialect conventions.
 
-Every expected value is computed here, independently, from the published formula (DESIGN
-Appendix A), written in plain numpy: nothing is imported from wetdem to build an expectation.
+Every expected value is computed here, independently, from the published formula (the papers
+cited in wetdem.capillary_laws), written in plain numpy: nothing is imported from wetdem to build an expectation.
 """
 import dataclasses
 import math
@@ -287,7 +287,7 @@ def test_engine_bridge_force_agrees_with_the_law(model):
     """The engine's shortcut for touching bridges (C R where the overlap rule makes the force independent
     of V) gives the law's value for every dialect, overlap rule, volume and gap, walls included (the
     pair loop's own use of C is checked by test_pair_loop_applies_the_law)."""
-    from wetdem.engine import _bridge_force, _law, _touching_bridge_force
+    from wetdem.bridge_law import bridge_force, bridge_law, touching_bridge_force
     from wetdem.liquid import CONTACT_COEFF, CONVENTION, GAMMA as L_GAMMA, MODEL, N_LINT, N_LPAR, OVERLAP, \
         SOULIE_EFFECTIVE, THETA
     th = math.radians(15.0)
@@ -301,14 +301,14 @@ def test_engine_bridge_force_agrees_with_the_law(model):
             lpar[L_GAMMA], lpar[THETA] = GAMMA, th
             lpar[CONTACT_COEFF] = laws.contact_force_coefficient(lint[MODEL], overlap, GAMMA, th)
             shortcut += lpar[CONTACT_COEFF] > 0
-            law = _law(lpar, lint)
+            law = bridge_law(lpar, lint)
             for ra, rb in ((1.3e-3, 0.9e-3), (1.1e-3, math.inf)):
                 R = laws.effective_radius(ra, rb, dl.radius_convention_id)
                 a, b = (R, R) if dl.soulie_effective_radius else (ra, rb)
                 for V in (1e-12, 3e-11, 2e-10):
                     for s in (-2e-5, -1e-9, 0.0, 3e-6):
                         expected = laws.capillary_force(lint[MODEL], overlap, s, V, R, a, b, GAMMA, th)
-                        engine = _touching_bridge_force if s < 0.0 else _bridge_force   # as the wall loop
+                        engine = touching_bridge_force if s < 0.0 else bridge_force   # as the wall loop
                         assert engine(ra, rb, s, V, law) == pytest.approx(expected, rel=1e-13, abs=0)
     assert shortcut > 0 or model not in ("willett-analytic", "lambert")
 

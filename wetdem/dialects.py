@@ -1,4 +1,4 @@
-"""Dialects: the conventions of the three reference codes as named presets (DESIGN 2.4).
+"""Dialects: the conventions of the three reference codes as named presets (docs/liquid.md, "Dialects").
 
 A dialect is a frozen bundle of switches. It changes physics (which radius enters the force law,
 what happens while the particles overlap, when a bridge ruptures, how liquid is shared), never the
@@ -17,7 +17,7 @@ rupture_rule              to-films          to-bridges (chi = 1)   fill-deficits
 ========================  ================  =====================  ==================  ======================
 
 Where each entry comes from is written next to each preset below and in docs/liquid.md. The
-formation and rupture rule names are those of DESIGN 2.3 (implemented in ``wetdem.liquid``);
+formation and rupture rule names are those of ``wetdem.liquid_rules`` (implemented in ``wetdem.liquid``);
 ``film-fraction`` and ``proportional-exchange`` name the LIGGGHTS easo behaviour.
 """
 from __future__ import annotations
@@ -139,7 +139,7 @@ class Dialect:
 
 
 # ------------------------------------------------------------------------------------------------
-# wetdem: the project's own defaults (DESIGN 2.2–2.4). R_h everywhere, Derjaguin's 2r at walls
+# wetdem: the project's own defaults. R_h everywhere, Derjaguin's 2r at walls
 # (the r2 → inf limit of R_h); the law is held at its s = 0 value while overlapping, so the force
 # is continuous through contact; Lian's rupture distance; order-independent (batched) equal-split
 # formation and to-films rupture, so that results do not depend on pair order.
@@ -158,7 +158,7 @@ WETDEM = Dialect(
     rupture_bridge_fraction=1.0,
     soulie_effective_radius=False,
     native_model=None,
-    source="wetdem defaults (DESIGN 2.2-2.4)",
+    source="wetdem defaults (docs/liquid.md)",
 )
 
 # mercurydpm: MercuryDPM's liquid-migration Willett interaction (LiquidMigrationWillet), as
@@ -166,7 +166,7 @@ WETDEM = Dialect(
 # the 2015 comparison (Gladkyy, Roy, Weinhart, Luding, Schwarze, PARTICLES 2015):
 # - force law: Willett's closed form written with the full gap, 2 pi R gamma cos(theta) /
 #   (1 + (1.05 + 2.5 s^) s^), s^ = s sqrt(R/V) (Willett 2000 eqs. 12-13), with the harmonic
-#   effective radius and R = 2r for a wall (Derjaguin's sphere-plane value; DESIGN App. A);
+#   effective radius and R = 2r for a wall (Derjaguin's sphere-plane value);
 # - while overlapping the force is the constant contact value 2 pi R gamma cos(theta);
 # - the viscous normal force is not clipped (tension allowed);
 # - rupture at Lian's s_c = (1 + theta/2) V^(1/3) (Lian, Thornton & Adams 1993);
@@ -197,10 +197,10 @@ MERCURYDPM = Dialect(
 # Willett numeric/analytic, Rabinovich, Lambert, Weigert, Soulié, all with R_h), and in Mani,
 # Kadau & Herrmann, Granular Matter 15 (2013) 447 (migration):
 # - R = R_h between spheres, R = r for a sphere-wall bridge; the Soulié law uses R_h for both
-#   sqrt(r1 r2) and R2 (DESIGN App. A);
+#   sqrt(r1 r2) and R2 (Soulié 2006);
 # - no capillary force while the particles overlap;
 # - the viscoelastic normal force is clipped at zero (no tension): e = 0.8838 instead of 0.8808
-#   for the seed parameters (DESIGN 2.4);
+#   for the seed parameters;
 # - rupture at Willett's eq. 15, s_c = (1 + theta/2)(V^(1/3) + 0.1 V^(2/3)/R);
 # - formation: equal split of the films with V_max = 0.03 min(r)^3 per bridge (Mani 2013 as
 #   implemented in YADE); rupture: half to each film, then the film above its residue is pushed

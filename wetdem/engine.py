@@ -5,23 +5,24 @@ v ← v + ½Δt a;  x ← x + Δt v;  forces;  v ← v + ½Δt a  (the same for 
 Forces go into one buffer per thread chunk (no atomics); a particle's force is the sum of the buffers
 in chunk order, so a run is bit-identical for a given thread count.
 
-Optional parts are passed as ``None`` when a scene does not use them (walls, periodic box); numba
-compiles a separate specialisation without that code.
+Optional parts are passed as ``None`` when a scene does not use them (walls, periodic box or sector,
+liquid), each as one named bundle (wetdem.state.Walls, Periodic; wetdem.liquid.Liquid); numba compiles a
+separate specialisation without that code.
 """
 import math
 
 from numba import njit, prange
 
-from .capillary_laws import MODEL_NONE, OVERLAP_NONE, capillary_force, effective_radius, rupture_gap_capped
+from .bridge_law import DRY, bridge_force, bridge_law, rupture_gap, touching_bridge_force, touching_needs_law
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
-from .liquid import (BREAK, CAP_RATIO, CONTACT_COEFF, CONVENTION, FORM, GAMMA, MODEL, OVERLAP, RUPTURE,
-                     SOULIE_EFFECTIVE, THETA, event_pass, flag_event)
+from .capillary_laws import effective_radius
+from .liquid import BREAK, FORM, event_pass, flag_event, liquid_arrays
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
-from .state import NO_IMAGE, image_position
+from .state import NO_IMAGE, image_position, periodic_arrays
 
 # params layout (float64 array)
 DT, GX, GY, GZ, SKIN, REACH, CELL, TENSION, FRICTION, ROTATE, SORT_INTERVAL = range(11)
@@ -33,54 +34,6 @@ N_COUNTERS = 4
 OK = 0
 GROW_PAIRS = 1
 LOST_CONTACT = 2
-
-
-@njit(cache=True, inline="always")
-def _law(lpar, lint):
-    """The capillary switches as a tuple of scalars (loop invariants for the force loops):
-    (model, overlap rule, radius convention, soulié effective radius, rupture criterion, γ, θ, cap,
-    C: the force per effective radius of a touching bridge where that is constant, else 0)."""
-    return (lint[MODEL], lint[OVERLAP], lint[CONVENTION], lint[SOULIE_EFFECTIVE], lint[RUPTURE], lpar[GAMMA],
-            lpar[THETA], lpar[CAP_RATIO], lpar[CONTACT_COEFF])
-
-
-@njit(cache=True)
-def _bridge_force(ri, rj, gap, volume, law):
-    """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
-    overlapping), with the dialect's radius convention and overlap rule (wetdem.capillary). Kept out of
-    line: the pair loops call it for stretched bridges and for touching ones without a constant C."""
-    model, overlap, convention, soulie_effective, _, gamma, theta, _, _ = law
-    r_eff = effective_radius(ri, rj, convention)
-    r1, r2 = ri, rj
-    if soulie_effective:
-        r1, r2 = r_eff, r_eff
-    return capillary_force(model, overlap, gap, volume, r_eff, r1, r2, gamma, theta)
-
-
-@njit(cache=True, inline="always")
-def _touching_bridge_force(ri, rj, gap, volume, law):
-    """Force [N] of a bridge between overlapping particles (gap < 0): C R where the overlap rule makes it
-    V-independent (``capillary_laws.contact_force_coefficient``, one product), else the law out of line. The
-    wall loop calls it; the pair loop writes the C R product out and leaves the law to ``_bridges_of``."""
-    contact = law[8]
-    if contact > 0.0:
-        return contact * effective_radius(ri, rj, law[2])
-    return _bridge_force(ri, rj, gap, volume, law)
-
-
-@njit(cache=True, inline="always")
-def _touching_needs_law(law):
-    """Whether a touching bridge's force needs the law itself: a law, an overlap rule that gives a force
-    (not ``none``, YADE's: no force while overlapping) and no constant C (see _touching_bridge_force)."""
-    return law[8] == 0.0 and law[0] != MODEL_NONE and law[1] != OVERLAP_NONE
-
-
-@njit(cache=True, inline="always")
-def _rupture_gap(ri, rj, volume, law):
-    """Rupture distance s_c(V_b) [m] of the dialect's criterion (with its cap)."""
-    _, _, convention, _, criterion, _, theta, cap, _ = law
-    r_eff = effective_radius(ri, rj, convention)
-    return rupture_gap_capped(criterion, volume, theta, r_eff, ri, rj, cap)
 
 
 @njit(cache=True)
@@ -99,11 +52,11 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     loop, when LLVM did not happen to prune them. A call, even one rarely made, keeps its ~70 array
     fields live through the loop, which made the wet loop half again as slow as the dry one."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
+    law = DRY
     if lpar is not None:
-        law = _law(lpar, lint)
-    contact, convention = law[8], law[2]
-    general = _touching_needs_law(law)
+        law = bridge_law(lpar, lint)
+    contact, convention = law.contact, law.convention
+    general = touching_needs_law(law)
     listed = 0
     for i in range(i0, i1):
         x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -167,7 +120,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             if bridge is not None:
                 volume = bridge[k]
                 if volume > 0.0:
-                    if contact > 0.0:        # C R (as _touching_bridge_force)
+                    if contact > 0.0:        # C R (as touching_bridge_force)
                         fc = contact * effective_radius(ri, radius[j], convention)
                         F0 -= fc * n0
                         F1 -= fc * n1
@@ -215,7 +168,7 @@ def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch
                   found, chunk, lpar, lint):
     """The bridge work of the ``listed`` particles pending[i0:] (``_bridges_of``), in particle order;
     returns the number of pairs flagged for the event pass (listed in found[chunk])."""
-    law = _law(lpar, lint)
+    law = bridge_law(lpar, lint)
     events = 0
     for p in range(i0, i0 + listed):
         events += _bridges_of(pending[p], pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
@@ -236,10 +189,10 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
     that the pair loop itself holds no call: the formations it marked are listed in found[chunk] (from
     position ``flagged``); a stretched bridge (gap s > 0) ruptures once s ≥ s_c(V), else its attraction
     goes into f[i] and, turned back, f[j]; a touching bridge (s < 0) whose force has no constant C (see
-    ``_touching_bridge_force``) gets the law's value at s. Returns the number of pairs listed."""
+    ``touching_bridge_force``) gets the law's value at s. Returns the number of pairs listed."""
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
-    general = _touching_needs_law(law)
+    general = touching_needs_law(law)
     events = 0
     for k in range(start[i], start[i + 1]):
         if event[k] == FORM:
@@ -257,12 +210,12 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
         d2 = x2 - xj2
         dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         gap = dist - (ri + rj)
-        if not touch[k] and gap >= _rupture_gap(ri, rj, volume, law):
+        if not touch[k] and gap >= rupture_gap(ri, rj, volume, law):
             event[k] = BREAK
             flag_event(found, chunk, flagged + events, i, k)
             events += 1
             continue
-        fc = _bridge_force(ri, rj, gap, volume, law) / dist
+        fc = bridge_force(ri, rj, gap, volume, law) / dist
         f[i, 0] -= fc * d0
         f[i, 1] -= fc * d1
         f[i, 2] -= fc * d2
@@ -312,11 +265,11 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
                 if wet:
                     volume = wall_bridge[i, w]
                     if volume > 0.0 and wall_event[i, w] != BREAK:
-                        if -overlap >= _rupture_gap(ri, math.inf, volume, _law(lpar, lint)):
+                        if -overlap >= rupture_gap(ri, math.inf, volume, bridge_law(lpar, lint)):
                             wall_event[i, w] = BREAK
                             events += 1
                         else:
-                            fc = _bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
+                            fc = bridge_force(ri, math.inf, -overlap, volume, bridge_law(lpar, lint))
                             f[i, 0] -= fc * n0
                             f[i, 1] -= fc * n1
                             f[i, 2] -= fc * n2
@@ -336,7 +289,7 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
             if wet:
                 volume = wall_bridge[i, w]
                 if volume > 0.0:
-                    fc = _touching_bridge_force(ri, math.inf, -overlap, volume, _law(lpar, lint))
+                    fc = touching_bridge_force(ri, math.inf, -overlap, volume, bridge_law(lpar, lint))
                     F0 -= fc * n0
                     F1 -= fc * n1
                     F2 -= fc * n2
@@ -360,11 +313,15 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
 
 
 @njit(cache=True, parallel=True)
-def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, pending, lpar, lint, counts,
-               wall_bridge, wall_event):
+def force_pass(P, F, NL, T, params, walls, periodic, liquid):
     """All contact forces of this step into the per-chunk buffers F.force[c], F.torque[c]; in a wet scene
-    (the liquid arguments are not None) also capillary forces, with the pair and wall formations and
-    ruptures found by chunk c counted in counts[c] and its flagged pairs listed in found[c]."""
+    (``liquid`` not None) also capillary forces, with the pair and wall formations and ruptures found by
+    chunk c counted in liquid.counts[c] and its flagged pairs listed in liquid.found[c]. The optional parts
+    (``walls``, ``periodic``, ``liquid``) are None when the scene has none: numba compiles a specialisation
+    without their code (the tests on them are resolved at compile time), and the loops below get their
+    arrays one by one, never as a tuple (see _pair_range)."""
+    shift, rot = periodic_arrays(periodic)
+    bridge, event, found, pending, lpar, lint, counts, wall_bridge, wall_event = liquid_arrays(NL, liquid)
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
@@ -382,14 +339,14 @@ def force_pass(P, F, NL, T, params, walls, shift, rot, bridge, event, found, pen
                              touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, pending, lpar,
                              lint)
         pair_events = 0
-        if pending is not None and listed > 0:
+        if liquid is not None and listed > 0:
             pair_events = _bridge_range(bounds[c], listed, pending, pos, radius, start, partner, image, touch, f,
                                         shift, rot, bridge, event, found, c, lpar, lint)
         wall_events = 0
         if walls is not None:
             wall_events = _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
                                       dt, tension, friction, wall_bridge, wall_event, lpar, lint)
-        if counts is not None:
+        if liquid is not None:
             counts[c, 0] = pair_events
             counts[c, 1] = wall_events
 
@@ -588,20 +545,16 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
 
 
 @njit(cache=True)
-def forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid):
+def forces_and_events(P, F, NL, T, params, walls, periodic, liquid):
     """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
-    if liquid is None:
-        force_pass(P, F, NL, T, params, walls, shift, rot, None, None, None, None, None, None, None, None, None)
-    else:
-        force_pass(P, F, NL, T, params, walls, shift, rot, NL.bridge, NL.event, liquid.found, liquid.pending,
-                   liquid.lpar, liquid.lint, liquid.counts, liquid.wall_bridge, liquid.wall_event)
+    force_pass(P, F, NL, T, params, walls, periodic, liquid)
+    if liquid is not None:
         if liquid.counts.sum() > 0:
             event_pass(P.radius, NL, liquid, False)
 
 
 @njit(cache=True)
-def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, shift,
-              rot, liquid):
+def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_disp2, walls, periodic, liquid):
     """Advance ``n_steps`` steps. ``pending``: the first step already kicked and drifted and waits for
     its neighbour rebuild (after a GROW_* return). Returns (steps completed, status)."""
     half_skin = 0.5 * params[SKIN]
@@ -619,7 +572,7 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
             status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
             if status != OK:
                 return step, status
-        forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid)
+        forces_and_events(P, F, NL, T, params, walls, periodic, liquid)
         if step + 1 < n_steps:      # this step's closing half kick, the next step's opening one and its drift
             kick(P, F, params, 2, True, max_disp2, walls)
         else:
@@ -629,10 +582,10 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
 
 
 @njit(cache=True)
-def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, shift, rot, liquid, evaluate):
+def prime(P, F, NL, NS, grid, S, T, params, counters, walls, periodic, liquid, evaluate):
     """First neighbour build and (with ``evaluate``) force evaluation before the first step; a restart
     brings its forces from the saved state instead, so its springs are not incremented twice."""
     status = rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
     if status == OK and evaluate:
-        forces_and_events(P, F, NL, T, params, walls, shift, rot, liquid)
+        forces_and_events(P, F, NL, T, params, walls, periodic, liquid)
     return status

@@ -17,7 +17,7 @@ import sys
 import numpy as np
 from numba import njit
 
-from .engine import _bridge_force, _law, _rupture_gap
+from .bridge_law import DRY, bridge_force, bridge_law, rupture_gap
 from .errors import SimulationError
 from .liquid import MIGRATION
 from .geometry.walls import wall_distance
@@ -83,16 +83,16 @@ def _bridge_potential(ri, rj, gap, volume, law):
         U(s) = U(0) + F_ov s             while overlapping (s < 0),
 
     with the engine's force F, its overlap rule F_ov (the law's value at s = 0, a constant, or 0) and its
-    rupture gap s_c: the switches ``law`` of wetdem.engine (radius convention, criterion, cap)."""
-    s_c = _rupture_gap(ri, rj, volume, law)
+    rupture gap s_c: the scene's wetdem.bridge_law.BridgeLaw (radius convention, criterion, cap)."""
+    s_c = rupture_gap(ri, rj, volume, law)
     lower = min(max(gap, 0.0), s_c)
     half = 0.5 * (s_c - lower)
     total = 0.0
     for q in range(GAUSS_NODES.shape[0]):
-        total += GAUSS_WEIGHTS[q] * _bridge_force(ri, rj, lower + half * (1.0 + GAUSS_NODES[q]), volume, law)
+        total += GAUSS_WEIGHTS[q] * bridge_force(ri, rj, lower + half * (1.0 + GAUSS_NODES[q]), volume, law)
     u = -half * total
     if gap < 0.0:
-        u += _bridge_force(ri, rj, gap, volume, law) * gap
+        u += bridge_force(ri, rj, gap, volume, law) * gap
     return u
 
 
@@ -102,9 +102,9 @@ def _pair_sums(pos, radius, inv_mass, species, start, partner, image, xi, kn, kt
     bridges [J], and the largest δ / min(r_i, r_j) of the free-free pairs and of the pairs with a fixed
     particle. Overlaps come from the centres, not from the touch flags: the force pass sets those, and they
     lag behind when a start state's centres were moved."""
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
+    law = DRY
     if lpar is not None:
-        law = _law(lpar, lint)
+        law = bridge_law(lpar, lint)
     friction = xi.shape[0] > 0
     springs, capillary, free, fixed = 0.0, 0.0, 0.0, 0.0
     for i in range(start.shape[0] - 1):
@@ -134,9 +134,9 @@ def _pair_sums(pos, radius, inv_mass, species, start, partner, image, xi, kn, kt
 def _wall_sums(pos, radius, species, walls, kn, kt, friction, wall_bridge, lpar, lint):
     """Σ ½ k_n δ² + ½ k_t |ξ|² [J] of the particle-wall contacts and Σ U [J] of the wall bridges, over the
     walls each particle was near at the last neighbour build (the only ones the force pass looks at)."""
-    law = (0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
+    law = DRY
     if lpar is not None:
-        law = _law(lpar, lint)
+        law = bridge_law(lpar, lint)
     wet = wall_bridge is not None and wall_bridge.shape[1] > 0
     springs, capillary = 0.0, 0.0
     for i in range(pos.shape[0]):

@@ -1,5 +1,5 @@
 """Liquid: films on the particles, bridges on the contacts, and the serial event pass that moves liquid
-between them when bridges form and rupture (DESIGN 2.3).
+between them when bridges form and rupture (docs/liquid.md).
 
 The force pass only *finds* events: a pair that starts touching without a bridge is flagged for
 formation, a bridge whose gap reaches its rupture distance s_c(V_b) for rupture. The event pass then
@@ -31,7 +31,8 @@ from collections import namedtuple
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from . import capillary_laws
 from .dialects import get_dialect
@@ -54,6 +55,24 @@ Liquid = namedtuple("Liquid", [
     "slots_room",    # (64,) m^3 scratch: their room to V_max
     "tally",         # (2,) int64: bridges formed, bridges ruptured since the start
 ])
+
+
+def liquid_arrays(NL, liquid):
+    """The force pass's liquid arrays (bridge, event, found, pending, lpar, lint, counts, wall_bridge,
+    wall_event), or nine None in a dry scene: for compiled code, where the choice is made at compile time
+    (the loops get plain arrays or None, never the tuple)."""
+    if liquid is None:
+        return (None,) * 9
+    return (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar, liquid.lint, liquid.counts,
+            liquid.wall_bridge, liquid.wall_event)
+
+
+@overload(liquid_arrays, jit_options={"cache": True})
+def _liquid_arrays(NL, liquid):
+    if isinstance(liquid, types.NoneType):
+        return lambda NL, liquid: (None, None, None, None, None, None, None, None, None)
+    return lambda NL, liquid: (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar, liquid.lint,
+                               liquid.counts, liquid.wall_bridge, liquid.wall_event)
 
 # lpar
 GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF = range(10)

@@ -358,7 +358,7 @@ class Simulation:
         were, so that a restart continues the same trajectory)."""
         while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
                                               self.tables, self.params, self.counters, self.walls,
-                                              self.periodic, self.shift, self.rot, self.liquid,
+                                              self.periodic, self.liquid,
                                               saved_forces is None)):
             pass
         if saved_forces is not None:
@@ -380,7 +380,7 @@ class Simulation:
         while n_steps > 0:
             done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
                                             self.scratch, self.tables, self.params, self.counters,
-                                            self.max_disp2, self.walls, self.periodic, self.shift, self.rot,
+                                            self.max_disp2, self.walls, self.periodic,
                                             self.liquid)
             self.step_count += done
             n_steps -= done

@@ -6,7 +6,8 @@ order back to the user's particle numbering (``sim.particles`` always shows the 
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 Particles = namedtuple("Particles", [
     "pos",            # (N, 3) m, centres
@@ -67,6 +68,19 @@ Periodic = namedtuple("Periodic", [
     "rotation",       # (27, 2) cos, sin of each image code's rotation about the z axis through the origin
     "sector",         # (1,) rad, angle α of an angular-periodic sector (0: a box, translations only)
 ])
+
+
+def periodic_arrays(periodic):
+    """(shift, rotation) of a Periodic, or (None, None) without one: for compiled code, where the choice
+    is made at compile time (the loops get plain arrays or None, never the tuple)."""
+    return (None, None) if periodic is None else (periodic.shift, periodic.rotation)
+
+
+@overload(periodic_arrays, jit_options={"cache": True})
+def _periodic_arrays(periodic):
+    if isinstance(periodic, types.NoneType):
+        return lambda periodic: (None, None)
+    return lambda periodic: (periodic.shift, periodic.rotation)
 
 PairTables = namedtuple("PairTables", [
     "kn", "kt", "gn", "gt", "mu",   # (S, S) N/m, N/m, kg/s, kg/s, 1

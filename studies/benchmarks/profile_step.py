@@ -63,13 +63,10 @@ def replica_steps(sim, n_steps, fields=None):
     """Advance ``n_steps`` by the kernels of ``engine.run_chunk`` one at a time; seconds per phase."""
     P, F, NL, NS, grid, S, T = sim.P, sim.F, sim.NL, sim.NS, sim.grid, sim.scratch, sim.tables
     params, counters, disp, walls = sim.params, sim.counters, sim.max_disp2, sim.walls
-    shift, rot, liquid = sim.shift, sim.rot, sim.liquid
+    periodic, liquid = sim.periodic, sim.liquid
     half_skin = 0.5 * params[engine.SKIN]
     spent = dict(kick_drift=0.0, build=0.0, force=0.0, event=0.0, kick=0.0, fields=0.0)
     builds = events = 0
-    liquid_args = (None,) * 9 if liquid is None else (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar,
-                                                      liquid.lint, liquid.counts, liquid.wall_bridge,
-                                                      liquid.wall_event)
     for _ in range(n_steps):
         t0 = time.perf_counter()
         engine.kick(P, F, params, 1, True, disp, walls)
@@ -79,14 +76,14 @@ def replica_steps(sim, n_steps, fields=None):
         t1 = time.perf_counter()
         spent["kick_drift"] += t1 - t0
         if moved > half_skin:
-            status = engine.rebuild(P, F, NL, NS, grid, S, params, counters, walls, sim.periodic, liquid)
+            status = engine.rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid)
             if status != engine.OK:
                 raise RuntimeError(f"rebuild status {status}: run the warm-up with sim.advance first")
             builds += 1
             t2 = time.perf_counter()
             spent["build"] += t2 - t1
             t1 = t2
-        engine.force_pass(P, F, NL, T, params, walls, shift, rot, *liquid_args)
+        engine.force_pass(P, F, NL, T, params, walls, periodic, liquid)
         t2 = time.perf_counter()
         spent["force"] += t2 - t1
         if liquid is not None and liquid.counts.sum() > 0:
