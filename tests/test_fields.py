@@ -14,8 +14,8 @@ import xarray as xr
 
 import wetdem
 from wetdem.errors import SceneError
-from wetdem.fields import MIRROR, OPEN, PERIODIC, FieldAccumulator, FieldGrid, FieldRecorder
-from wetdem.io.fields_file import fields_dataset, write_fields
+from wetdem.fields import MIRROR, OPEN, PERIODIC, FieldAccumulator, FieldGrid, FieldRecorder, fields_dataset
+from wetdem.io.fields_file import write_fields
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONTRACT = ("solid_fraction", "omega_ratio", "water_content", "water_content_film", "water_content_bridge",

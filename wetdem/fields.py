@@ -20,13 +20,23 @@ the kernel weight that falls behind it back into the grid (so mass and liquid st
 periodic edge wraps it to the other side; any other edge is open (weight beyond it is dropped).
 
 Accumulation is one compiled call per snapshot (``accumulate``); nothing per particle runs in Python.
+The accumulator's channels are named (``FieldAccumulator.channels``); ``fields_dataset`` turns them into
+the fields as an xarray Dataset (the contents of fields.nc, with the shear-band fit of wetdem.analysis),
+which wetdem.io.fields_file writes.
+
+Layers: this module uses wetdem.analysis (band fit, the study coordinate) and wetdem.io.fields_file (the
+writer); neither imports it. xarray is imported inside ``fields_dataset`` only: ``load_scene`` imports
+this module (``check_fields_table``), and xarray takes about a second to import.
 """
 import math
+import time
 
 import numpy as np
 from numba import njit
 
+from .analysis import band_mask, fit_band, study_bridge_volume
 from .errors import SceneError
+from .io.fields_file import write_fields
 from .state import NO_IMAGE, image_position
 
 CART, CYL = 0, 1
@@ -45,6 +55,10 @@ N_GF = 14
 # are 0..N_CHANNELS-1, a pair bridge deposits BRIDGE alone (the last channel)
 VOLUME, MASS, NUMBER, MOM0, MOM1, MOM2, ANG_MOM, INERTIA, FILM, CONTACTS, BRIDGES, BRIDGE = range(12)
 N_CHANNELS = 12
+# the channels by name (FieldAccumulator.channels): MOM0..2 are the momentum components along the grid's
+# axes (r, phi, z on a cylindrical grid; x, y, z otherwise), ANG_MOM and INERTIA about the z axis
+CHANNEL_NAMES = ("volume", "mass", "number", "momentum_0", "momentum_1", "momentum_2", "angular_momentum",
+                 "inertia", "film", "contacts", "bridges", "bridge")
 N_CLASSES = 32          # contact-number classes 0..31 (31 counts "31 or more")
 
 GAUSS_CUT = 3.0         # Gaussian cut-off in standard deviations
@@ -442,6 +456,15 @@ class FieldAccumulator:
         """Time average (per snapshot) of a channel, shaped (n0, n1, n2)."""
         return self.acc[:, c].reshape(tuple(self.grid.bins)) / max(self.n_snapshots, 1)
 
+    def channels(self):
+        """Every channel's time average by name (CHANNEL_NAMES), each shaped (n0, n1, n2)."""
+        return {name: self.channel(c) for c, name in enumerate(CHANNEL_NAMES)}
+
+    def contact_histogram(self):
+        """Counts of moving particles by bin of their centre and contact number Z, summed over the
+        snapshots, shaped (n0, n1, n2, N_CLASSES)."""
+        return self.hist.reshape(tuple(self.grid.bins) + (N_CLASSES,))
+
 
 # ---- the scene's [fields] table → a grid --------------------------------------------------------------
 def check_fields_table(data):
@@ -541,29 +564,17 @@ def grid_for(sim):
     return FieldGrid(coords, ranges, bins, table["method"], width, bounds, wrap)
 
 
-def study_bridge_volume(scene, radii):
-    """The value of the length-1 study dimension ``bridge_volume`` [m³]: liquid.bridge_volume in fixed
-    mode; in migration mode the mean initial liquid per particle (film_volume, or water_content × the
-    mean particle volume); 0 when dry."""
-    liquid = scene["liquid"]
-    if liquid["mode"] == "fixed":
-        return float(liquid["bridge_volume"])
-    if liquid["mode"] == "migration":
-        if liquid["water_content"] is not None:
-            return float(liquid["water_content"] * np.mean(4.0 / 3.0 * np.pi * np.asarray(radii) ** 3))
-        return float(liquid["film_volume"] or 0.0)
-    return 0.0
-
-
 class FieldRecorder:
     """Observer that accumulates the fields every ``interval_steps`` steps inside a time window.
 
     The window [start, end] is measured from the simulated time at construction (the start of the run);
     defaults: the second half of ``duration``. Use as ``sim.run(duration, observers=[rec])`` — the
     simulation stops its compiled chunks at multiples of ``interval_steps`` — then ``rec.write(path)``.
+    ``bridge_volume`` [m³]: the value of the length-1 study dimension of the fields; default the scene's
+    liquid parameter (wetdem.analysis.study_bridge_volume).
     """
 
-    def __init__(self, sim, duration=None, grid=None):
+    def __init__(self, sim, duration=None, grid=None, bridge_volume=None):
         table = sim.scene["fields"]
         duration = sim.scene["simulation"]["duration"] if duration is None else duration
         self.grid = grid if grid is not None else grid_for(sim)
@@ -578,7 +589,8 @@ class FieldRecorder:
         self.t_end = t0 + (duration if table["end"] == "auto" else table["end"])
         self.omega = float(sim.cell_angular_velocity)
         self.scene_toml = sim.scene.to_toml()
-        self.bridge_volume = study_bridge_volume(sim.scene, sim.P.radius[sim.P.inv_mass > 0])
+        self.bridge_volume = study_bridge_volume(sim.scene, sim.P.radius[sim.P.inv_mass > 0]) \
+            if bridge_volume is None else float(bridge_volume)
         self.liquid_total = 0.0           # Σ over snapshots of the simulation's total liquid
         self.liquid_fixed = 0.0           # ... of the liquid left out (fixed particles' films, their bridges)
         self.times = []
@@ -594,7 +606,6 @@ class FieldRecorder:
         self.snapshot(sim)
 
     def snapshot(self, sim):
-        import time
         t0 = time.perf_counter()
         self.acc.add_simulation(sim)
         self.elapsed += time.perf_counter() - t0
@@ -617,7 +628,7 @@ class FieldRecorder:
             self.snapshot(sim)
 
     def dataset(self):
-        from .io.fields_file import fields_dataset
+        """The fields as a Dataset (``fields_dataset``)."""
         n = max(self.acc.n_snapshots, 1)
         return fields_dataset(self.grid, self.acc, omega=self.omega, t_start=self.t_start, t_end=self.t_end,
                               interval=self.interval_steps * self.dt, bridge_volume=self.bridge_volume,
@@ -625,5 +636,145 @@ class FieldRecorder:
                               scene=self.scene_toml)
 
     def write(self, path):
-        from .io.fields_file import write_fields
+        """Write the fields to ``path`` (fields.nc)."""
         write_fields(self.dataset(), path)
+
+
+# ---- the fields as a Dataset (fields.nc) --------------------------------------------------------------
+BOUND_NAMES = {0: "open", MIRROR: "mirror", PERIODIC: "periodic"}
+ZONES = ["all", "band", "outside"]
+
+
+def _ratio(a, b):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(b > 0, a / np.where(b > 0, b, 1.0), np.nan)
+
+
+def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, bridge_volume=0.0,
+                   liquid_total=0.0, liquid_fixed=0.0, scene=""):
+    """The fields of a FieldGrid and its FieldAccumulator (its named channels and contact histogram) as a
+    Dataset, what fields.nc holds; on a cylindrical grid with ``omega`` the shear band of
+    wetdem.analysis.fit_band (band_centre, band_width, and P(Z) in and outside it).
+
+    ``omega``: the cell's rotation rate Ω [rad/s] (0: no omega_ratio); ``t_start``, ``t_end``,
+    ``interval`` [s]: the averaging window and the snapshot interval; ``bridge_volume`` [m³]: the study
+    coordinate; ``liquid_total``, ``liquid_fixed`` [m³]: the simulation's total liquid and the part on
+    fixed particles (means over the snapshots); ``scene``: the resolved scene as TOML text."""
+    import xarray as xr        # here, not at the top: see the module docstring
+
+    names = grid.axis_names
+    keep = [a for a in range(3) if grid.coordinates == "xyz" or a != 1]
+    dims = ("bridge_volume",) + tuple(names[a] for a in keep)
+
+    def squeeze(arr3):
+        arr = arr3 if grid.coordinates == "xyz" else arr3[:, 0, :]
+        return arr[None, ...]
+
+    ch = {name: squeeze(values) for name, values in acc.channels().items()}
+    vol = squeeze(grid.bin_volume())
+    window = f"{t_start:.6g} s to {t_end:.6g} s, {acc.n_snapshots} snapshots every {interval:.4g} s"
+    averaged = "phi: mean" if grid.coordinates == "rz" else ("y: mean" if grid.coordinates == "xz" else "")
+    cell_methods = f"time: mean (interval: {interval:.4g} s) {averaged}".strip()
+    data = {}
+
+    def put(name, values, units, long_name, field=True, **extra):
+        attrs = {"units": units, "long_name": long_name}
+        if field:
+            attrs["cell_methods"] = cell_methods
+        attrs.update(extra)
+        data[name] = (dims, values, attrs)
+
+    put("solid_fraction", ch["volume"] / vol, "1", "solid volume fraction (particle volume per bin volume)")
+    put("mass_density", ch["mass"] / vol, "kg m-3", "bulk mass density of the particles")
+    put("number_density", ch["number"] / vol, "m-3", "particle number density")
+    comps = ("r", "phi", "z") if grid.coordinates == "rz" else ("x", "y", "z")
+    for a, comp in enumerate(comps):
+        put(f"velocity_{comp}", _ratio(ch[f"momentum_{a}"], ch["mass"]), "m s-1",
+            f"{comp} component of the mass-weighted mean particle velocity (momentum / mass)")
+    if grid.coordinates == "rz":
+        spin = _ratio(ch["angular_momentum"], ch["inertia"])
+        put("angular_velocity", spin, "rad s-1",
+            "angular velocity about the z axis, omega = sum m (x v_y - y v_x) / sum m (x^2 + y^2)")
+        if omega != 0.0:
+            put("omega_ratio", spin / omega, "1", "angular velocity over the cell's rotation rate, omega/Omega")
+    liquid = ch["film"] + ch["bridge"]
+    put("water_content", _ratio(liquid, ch["volume"]), "1",
+        "water content: film + bridge liquid volume per solid volume")
+    put("water_content_film", _ratio(ch["film"], ch["volume"]), "1", "film liquid volume per solid volume")
+    put("water_content_bridge", _ratio(ch["bridge"], ch["volume"]), "1",
+        "bridge liquid volume (at the contact points; particle-wall bridges with the particle) per solid volume")
+    put("liquid_volume", liquid, "m3", "film + bridge liquid volume in the bin")
+    put("liquid_volume_film", ch["film"], "m3", "film liquid volume in the bin")
+    put("liquid_volume_bridge", ch["bridge"], "m3", "bridge liquid volume in the bin")
+    put("coordination_number", _ratio(ch["contacts"], ch["number"]), "1",
+        "touching particle-particle contacts per particle")
+    put("wet_coordination_number", _ratio(ch["bridges"], ch["number"]), "1",
+        "particle-particle capillary bridges per particle (touching or separated)")
+
+    coords = {}
+    for a in keep:
+        name = names[a]
+        coords[name] = (name, grid.centres(a), {"units": "m", "long_name": {"r": "distance from the cell axis",
+                                                                           "x": "x", "y": "y", "z": "height z"}[name]
+                                                 + " (bin centre)", "bounds": f"{name}_bounds"})
+        e = grid.edges(a)
+        data[f"{name}_bounds"] = ((name, "bnds"), np.stack([e[:-1], e[1:]], axis=1), {})
+    data["bin_volume"] = (dims[1:], vol[0], {"units": "m3", "long_name": "bin volume"
+                                             + (" (annulus times sector angle / 2 pi)" if grid.coordinates == "rz"
+                                                else "")})
+    coords["bridge_volume"] = ("bridge_volume", [float(bridge_volume)],
+                               {"units": "m3", "long_name": "study parameter: liquid per bridge (fixed mode) or "
+                                "mean initial liquid per particle (migration mode); 0 when dry"})
+    coords["contact_number"] = ("contact_number", np.arange(N_CLASSES),
+                                {"units": "1", "long_name": f"contact number Z (the last class counts Z >= "
+                                 f"{N_CLASSES - 1})"})
+    coords["zone"] = ("zone", np.array(ZONES, dtype=object), {"long_name": "all particles; inside the shear band "
+                      "|r - R_c(z)| < W(z); outside it (heights whose erf fit failed are in neither)"})
+    coords["time"] = ((), 0.5 * (t_start + t_end), {"units": "s", "long_name": "middle of the averaging "
+                                                                "window", "bounds": "time_bounds"})
+    data["time_bounds"] = (("bnds",), np.array([t_start, t_end], float), {})
+
+    # contact-number probability, in and outside the shear band
+    hist = acc.contact_histogram()
+    hist = hist if grid.coordinates == "xyz" else hist[:, 0, :, :]
+    in_band = np.zeros(hist.shape[:-1], bool)
+    outside = np.zeros(hist.shape[:-1], bool)
+    if "omega_ratio" in data:
+        r, z = grid.centres(0), grid.centres(2)
+        centre, width = fit_band(data["omega_ratio"][1][0], r, z)
+        in_band = band_mask(r, z, centre, width)
+        outside = ~in_band & np.isfinite(centre)[None, :]
+        data["band_centre"] = (("bridge_volume", "z"), centre[None, :],
+                               {"units": "m", "long_name": "shear-band centre R_c(z) of the erf fit "
+                                "omega/Omega = 1/2 + 1/2 erf((r - R_c)/W)"})
+        data["band_width"] = (("bridge_volume", "z"), width[None, :],
+                              {"units": "m", "long_name": "shear-band width W(z) of the erf fit"})
+    counts = np.stack([hist.reshape(-1, N_CLASSES).sum(axis=0), hist[in_band].sum(axis=0),
+                       hist[outside].sum(axis=0)])
+    total = counts.sum(axis=1, keepdims=True)
+    prob = np.where(total > 0, counts / np.maximum(total, 1), np.nan)
+    data["contact_number_probability"] = (("bridge_volume", "zone", "contact_number"), prob[None],
+                                          {"units": "1", "long_name": "probability P(Z) that a particle has Z "
+                                           "touching contacts", "cell_methods": "time: mean"})
+    data["contact_number_count"] = (("bridge_volume", "zone", "contact_number"), counts[None].astype(np.int64),
+                                    {"units": "1", "long_name": "particles with Z touching contacts, summed over "
+                                     "the snapshots"})
+
+    ds = xr.Dataset(data, coords=coords)
+    bounds = grid.bounds
+    ds.attrs.update(
+        title="wetdem coarse-grained fields", Conventions="CF-1.8", source="wetdem",
+        references="Weinhart, Thornton, Luding, Bokhove, Granular Matter 14 (2012) 289",
+        coordinates_kind=grid.coordinates, coarse_graining=grid.method,
+        kernel_width=grid.width, kernel_cutoff=grid.cutoff,
+        edges=", ".join(f"{names[a]}: {BOUND_NAMES[int(bounds[a, 0])]}/{BOUND_NAMES[int(bounds[a, 1])]}"
+                        for a in keep),
+        averaging_window=window, n_snapshots=acc.n_snapshots, snapshot_interval=float(interval),
+        cell_angular_velocity=float(omega),
+        liquid_total_mean=float(liquid_total),
+        liquid_fixed_mean=float(liquid_fixed),
+        comment="fixed (rough-wall) particles are left out of every field; liquid_total_mean is the simulation's "
+                "total liquid (mean over the snapshots), liquid_fixed_mean the part on fixed particles; the binned "
+                "total is sum(liquid_volume)",
+        scene=scene)
+    return ds

@@ -22,9 +22,11 @@ neighbour build and holds nothing between builds.
 """
 import json
 import pickle
+import warnings
 
 import numpy as np
 
+from ..engine import balance_chunks, set_forces
 from ..errors import SceneError
 from ..state import empty_neighbor_list
 from .state_file import state_arrays, write_npz
@@ -137,7 +139,6 @@ def restore_checkpoint(sim, ckpt):
     if not same_chunks:
         # another thread count: the summed force of the last step goes into chunk 0, which gives the same
         # next half kick; from the next force pass on the summation order (and so the bits) differ
-        import warnings
         warnings.warn(f"checkpoint written with {ckpt['raw.F.force'].shape[0]} threads, resumed with "
                       f"{sim.F.force.shape[0]}: the run goes on correctly but not bit for bit", stacklevel=2)
         force, torque = ckpt["raw.F.force"].sum(axis=0), ckpt["raw.F.torque"].sum(axis=0)
@@ -153,7 +154,6 @@ def restore_checkpoint(sim, ckpt):
             dst[:] = src
         elif len(dst):
             dst[:len(src)] = src
-    from ..engine import balance_chunks, set_forces
     balance_chunks(sim.NL, sim.F)     # the same bounds as saved when the chunks are; the rows with them
     if same_chunks:
         sim.max_disp2[:] = ckpt["raw.max_disp2"]

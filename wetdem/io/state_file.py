@@ -8,6 +8,7 @@ static friction.
 """
 import numpy as np
 
+from ..errors import SceneError
 from ..state import NO_IMAGE, inverse_image
 from .atomic import atomic_path
 
@@ -92,7 +93,6 @@ def restore_history(sim, state):
         if "wall_bridge" in state and state["wall_bridge"].shape == sim.liquid.wall_bridge.shape:
             sim.liquid.wall_bridge[:] = state["wall_bridge"]
     elif np.any(bridge > 0):
-        from ..errors import SceneError
         raise SceneError("particles.start", "the saved state holds capillary bridges but this scene is dry "
                          "(liquid.mode = 'none'); refusing to drop their liquid")
     if sim.walls is not None and "wall_touch" in state and state["wall_touch"].shape == sim.walls.touch.shape:

@@ -1,0 +1,136 @@
+"""The client side of a study: the dask.distributed client, the progress line and ``run_study``.
+
+dask is imported inside ``_client`` and ``run_study`` only: it is an optional dependency
+(``pip install 'wetdem[cluster]'``), and ``wetdem study --list`` and a bad study file need none of it.
+"""
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from ..errors import SceneError
+from .combine import combine, write_summary
+from .spec import plan
+from .tasks import failure_result, run_task, settle_task
+
+
+class ProgressLine:
+    """'runs 3/12 done, 1 failed, ETA 4 min' on stderr, rewritten in place on a terminal."""
+
+    def __init__(self, total, workers, stream=None, enabled=True):
+        self.total, self.workers = total, max(1, workers)
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.done = self.failed = self.skipped = 0
+        self.walls = []
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def update(self, result):
+        self.done += 1
+        if result.get("status") != "complete":
+            self.failed += 1
+        elif result.get("skipped"):
+            self.skipped += 1
+        elif result.get("wall_s"):
+            self.walls.append(float(result["wall_s"]))
+        self.show(result)
+
+    def eta(self):
+        left = self.total - self.done
+        if left == 0:
+            return "0 s"
+        if not self.walls:
+            return "?"
+        seconds = float(np.mean(self.walls)) * math.ceil(left / self.workers)
+        return f"{seconds / 60:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
+
+    def show(self, result=None):
+        if not self.enabled:
+            return
+        text = f"runs {self.done}/{self.total} done"
+        if self.skipped:
+            text += f" ({self.skipped} already complete)"
+        text += f", {self.failed} failed, ETA {self.eta()}"
+        if result is not None and result.get("status") != "complete":
+            self.stream.write(("\n" if self.tty else "") + f"wetdem study: run {result.get('name')} failed: "
+                              f"{result.get('error')}\n")
+        self.stream.write(("\r" + text + " " * 8) if self.tty else text + "\n")
+        self.stream.flush()
+
+    def close(self):
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _client(scheduler, workers):
+    """A dask.distributed Client: to the given scheduler address, or to a new LocalCluster with
+    ``workers`` single-threaded worker processes (NUMBA_NUM_THREADS=1 in each)."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise SceneError("study", "needs dask.distributed: pip install 'wetdem[cluster]'") from None
+    if scheduler:
+        return Client(scheduler), None
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           env=env, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_study(study, scheduler=None, workers=None, only=None, progress=True, stream=None):
+    """Run (or complete) a study on dask.distributed; returns the list of result dicts (settle first) and
+    writes the combined file. ``only``: run just these run names (and what they depend on)."""
+    from dask.distributed import as_completed
+    runs = plan(study)
+    if only:
+        wanted = set(only)
+        unknown = wanted - {r["name"] for r in runs}
+        if unknown:
+            raise SceneError("--only", "names no run of the study (see --list)", ", ".join(sorted(unknown)))
+        wanted |= {r["match"] for r in runs if r["name"] in wanted and r["match"]}
+        runs = [r for r in runs if r["name"] in wanted]
+    os.makedirs(study["out"], exist_ok=True)
+    n_workers = workers or study["workers"] or min(len(runs) or 1, os.cpu_count() or 1)
+    client, cluster = _client(scheduler, n_workers)
+    stream = stream or sys.stderr
+    results = []
+    try:
+        n_cluster = len(client.scheduler_info().get("workers", {})) or n_workers
+        bar = ProgressLine(len(runs) + int(study["settle"]["enabled"]), n_cluster, stream, progress)
+        futures = {}
+        settle = None
+        if study["settle"]["enabled"]:
+            settle = client.submit(settle_task, study, key=f"{study['name']}-settle-{os.urandom(4).hex()}",
+                                   pure=False)
+            futures[settle] = "settle"
+        by_name = {}
+        for run in runs:
+            matched = by_name.get(run["match"]) if run["match"] else None
+            fut = client.submit(run_task, study, run, settle, matched, pure=False,
+                                key=f"{study['name']}-{run['name']}-{os.urandom(4).hex()}",
+                                priority=-len(by_name))
+            by_name[run["name"]] = fut
+            futures[fut] = run["name"]
+        bar.show()
+        for fut in as_completed(list(futures)):
+            try:
+                result = fut.result()
+            except Exception as exc:  # noqa: BLE001  (a worker lost, or the result could not be read)
+                result = failure_result(futures[fut], exc)
+            results.append(result)
+            bar.update(result)
+        bar.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    order = ["settle"] + [r["name"] for r in runs]
+    results.sort(key=lambda res: order.index(res["name"]) if res["name"] in order else len(order))
+    combined = combine(study, [r for r in results if r.get("status") == "complete" and r["name"] != "settle"])
+    write_summary(study, results, combined)
+    return results, combined

@@ -1,0 +1,189 @@
+"""The study file (docs/studies.md): its schema, ``load_study`` and ``plan`` (the runs of a study).
+
+The dialect names are those of ``wetdem.dialects.DIALECTS``; the study modes are the liquid modes of the
+scene schema (``liquid.mode``) besides "none" (a dry run is the fixed run of bridge volume 0).
+"""
+from __future__ import annotations
+
+import os
+
+from ..dialects import DIALECTS
+from ..errors import SceneError
+from ..scene import SCHEMA, read_toml
+
+# ---- the study file -----------------------------------------------------------------------------------
+STUDY_KEYS = {
+    "study": {"name", "scene", "out", "duration", "workers", "window", "snapshot_interval", "set"},
+    "settle": {"enabled", "set"},
+    "sweep": {"bridge_volume", "dialect", "set"},
+    "migration": {"match", "dialect", "match_dialect", "max_bridge_volume_factor", "set"},
+    "run": {"name", "mode", "set"},
+}
+MODES = tuple(mode for mode in SCHEMA.keys["liquid"].keys["mode"].choices if mode != "none")
+DIALECT_NAMES = tuple(DIALECTS)
+THREAD_OVERRIDES = {"simulation.threads": 1, "simulation.progress": False}
+
+
+def _nl(volume):
+    """A bridge volume as a short name part: 2e-11 → '20nl'."""
+    return f"{volume * 1e12:g}nl"
+
+
+def _check_keys(table, allowed, where):
+    if not isinstance(table, dict):
+        raise SceneError(where, "must be a table", table)
+    for key in table:
+        if key not in allowed:
+            raise SceneError(f"{where}.{key}", "is not a study key (valid: " + ", ".join(sorted(allowed)) + ")")
+
+
+def _number(value, key, positive=False, low=None):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SceneError(key, "must be a number", value)
+    if positive and not value > 0:
+        raise SceneError(key, "must be > 0", value)
+    if low is not None and value < low:
+        raise SceneError(key, f"must be >= {low}", value)
+    return float(value)
+
+
+def _overrides(table, key):
+    table = table or {}
+    if not isinstance(table, dict):
+        raise SceneError(key, "must be a table of dotted scene keys, e.g. { \"fields.start\" = 1.0 }", table)
+    return dict(table)
+
+
+def _dialects(value, key):
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise SceneError(key, "must be a list of dialect names", value)
+    for name in value:
+        if name not in DIALECT_NAMES:
+            raise SceneError(key, "unknown dialect (valid: " + ", ".join(DIALECT_NAMES) + ")", name)
+    return list(value)
+
+
+def _volumes(value, key, allow_zero=True):
+    if not isinstance(value, list) or not value:
+        raise SceneError(key, "must be a list of bridge volumes [m^3]", value)
+    out = [_number(v, key, low=0.0) for v in value]
+    if not allow_zero and any(v == 0 for v in out):
+        raise SceneError(key, "must be > 0 [m^3]", value)
+    if len(set(out)) != len(out):
+        raise SceneError(key, "lists a volume twice", value)
+    return out
+
+
+def load_study(path, out=None):
+    """Read and check a study file; returns a plain dict with every path made absolute. ``out`` replaces
+    study.out (a path relative to the current directory)."""
+    data = read_toml(path, "STUDY")
+    for table in data:
+        if table not in STUDY_KEYS:
+            raise SceneError(table, "is not a study table (valid: " + ", ".join(STUDY_KEYS) + ")")
+    base = os.path.dirname(os.path.abspath(path))
+    st = data.get("study", {})
+    _check_keys(st, STUDY_KEYS["study"], "study")
+    if "scene" not in st:
+        raise SceneError("study.scene", "is required (the scene file, relative to the study file)")
+    scene = os.path.join(base, st["scene"])
+    if not os.path.isfile(scene):
+        raise SceneError("study.scene", "file not found", scene)
+    name = st.get("name", os.path.splitext(os.path.basename(path))[0])
+    if not isinstance(name, str) or not name or "/" in name:
+        raise SceneError("study.name", "must be a non-empty name without '/'", name)
+    study = {
+        "name": name, "scene": scene, "path": os.path.abspath(path),
+        "out": os.path.abspath(out) if out else os.path.normpath(os.path.join(base, st.get("out", "runs"))),
+        "duration": _number(st.get("duration", 1.0), "study.duration", positive=True),
+        "workers": int(_number(st.get("workers", 0), "study.workers", low=0)),
+        "window": _number(st.get("window", 0.25), "study.window", positive=True),
+        "snapshot_interval": _number(st.get("snapshot_interval", 0.01), "study.snapshot_interval", positive=True),
+        "set": _overrides(st.get("set"), "study.set"),
+    }
+    se = data.get("settle", {})
+    _check_keys(se, STUDY_KEYS["settle"], "settle")
+    study["settle"] = {"enabled": bool(se.get("enabled", bool(se))), "set": _overrides(se.get("set"), "settle.set")}
+    sw = data.get("sweep")
+    if sw is not None:
+        _check_keys(sw, STUDY_KEYS["sweep"], "sweep")
+        if "bridge_volume" not in sw:
+            raise SceneError("sweep.bridge_volume", "is required (a list of bridge volumes [m^3]; 0 = dry)")
+        sw = {"bridge_volume": _volumes(sw["bridge_volume"], "sweep.bridge_volume"),
+              "dialect": _dialects(sw.get("dialect", ["wetdem"]), "sweep.dialect"),
+              "set": _overrides(sw.get("set"), "sweep.set")}
+    study["sweep"] = sw
+    mi = data.get("migration")
+    if mi is not None:
+        _check_keys(mi, STUDY_KEYS["migration"], "migration")
+        if "match" not in mi:
+            raise SceneError("migration.match", "is required (bridge volumes [m^3] of the fixed runs to match)")
+        match_dialect = mi.get("match_dialect", "wetdem")
+        _dialects([match_dialect], "migration.match_dialect")
+        mi = {"match": _volumes(mi["match"], "migration.match", allow_zero=False),
+              "dialect": _dialects(mi.get("dialect", ["wetdem"]), "migration.dialect"),
+              "match_dialect": match_dialect,
+              "max_bridge_volume_factor": _number(mi.get("max_bridge_volume_factor", 2.0),
+                                                  "migration.max_bridge_volume_factor", positive=True),
+              "set": _overrides(mi.get("set"), "migration.set")}
+    study["migration"] = mi
+    runs = data.get("run", [])
+    if not isinstance(runs, list):
+        raise SceneError("run", "must be an array of tables ([[run]])", runs)
+    study["runs"] = []
+    for k, run in enumerate(runs):
+        _check_keys(run, STUDY_KEYS["run"], f"run[{k}]")
+        if not isinstance(run.get("name"), str) or not run["name"] or "/" in run["name"]:
+            raise SceneError(f"run[{k}].name", "is required (a folder name without '/')", run.get("name"))
+        mode = run.get("mode")
+        if mode is not None and mode not in MODES:
+            raise SceneError(f"run[{k}].mode", "must be fixed or migration", mode)
+        study["runs"].append({"name": run["name"], "mode": mode, "set": _overrides(run.get("set"), f"run[{k}].set")})
+    return study
+
+
+def plan(study):
+    """The runs of a study, in submission order (fixed runs first, then migration runs, then explicit
+    runs): dicts with name, mode (fixed/migration; None: from the scene), dialect, bridge_volume (the
+    study coordinate; None: from the scene), overrides, and for migration runs ``match`` (the name of the
+    fixed run whose water content they take) and ``max_bridge_volume``."""
+    runs = []
+    names = set()
+
+    def add(run):
+        if run["name"] in names or run["name"] == "settle":
+            raise SceneError("run.name", "names a run twice (or is 'settle')", run["name"])
+        names.add(run["name"])
+        runs.append(run)
+
+    def fixed_run(volume, dialect, extra):
+        name = f"dry-{dialect}" if volume == 0 else f"fixed-{dialect}-{_nl(volume)}"
+        over = {"liquid.dialect": dialect}
+        over.update({"liquid.mode": "none"} if volume == 0 else {"liquid.mode": "fixed",
+                                                                "liquid.bridge_volume": volume})
+        over.update(extra)
+        return {"name": name, "mode": "fixed", "dialect": dialect, "bridge_volume": volume, "overrides": over,
+                "match": None}
+
+    sw, mi = study["sweep"], study["migration"]
+    if sw:
+        for dialect in sw["dialect"]:
+            for volume in sw["bridge_volume"]:
+                add(fixed_run(volume, dialect, sw["set"]))
+    if mi:
+        for volume in mi["match"]:
+            matched = f"fixed-{mi['match_dialect']}-{_nl(volume)}"
+            if matched not in names:
+                add(fixed_run(volume, mi["match_dialect"], sw["set"] if sw else {}))
+            for dialect in mi["dialect"]:
+                over = {"liquid.mode": "migration", "liquid.dialect": dialect,
+                        "liquid.max_bridge_volume": mi["max_bridge_volume_factor"] * volume}
+                over.update(mi["set"])
+                add({"name": f"migration-{dialect}-{_nl(volume)}", "mode": "migration", "dialect": dialect,
+                     "bridge_volume": volume, "overrides": over, "match": matched})
+    for run in study["runs"]:
+        add({"name": run["name"], "mode": run["mode"], "dialect": None, "bridge_volume": None,
+             "overrides": dict(run["set"]), "match": None})
+    return runs

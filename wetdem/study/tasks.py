@@ -1,0 +1,172 @@
+"""The worker side of a study: ``settle_task`` and ``run_task``, each one dask task in a worker process
+(docs/studies.md). A task never raises: its result dict says complete (``skipped`` when an identical
+complete run was already there) or failed with the error.
+
+A run writes what ``wetdem run`` writes, through the same recorders and writers (wetdem.io), then
+study.nc (wetdem.study.dataset) and, last, done.json.
+"""
+import hashlib
+import json
+import os
+import time
+import traceback
+
+from ..analysis import study_bridge_volume
+from ..fields import FieldRecorder
+from ..io.atomic import atomic_path, write_text
+from ..io.fields_file import write_fields
+from ..io.series import SeriesRecorder
+from ..io.state_file import save_state
+from ..scene import load_scene
+from ..simulation import Simulation
+from .dataset import study_dataset
+from .spec import THREAD_OVERRIDES
+from .windows import LiquidWindows
+
+
+def _key(*parts):
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(json.dumps(part, sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+def _read_done(folder, key):
+    path = os.path.join(folder, "done.json")
+    try:
+        with open(path) as fh:
+            done = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    if done.get("key") != key or done.get("status") != "complete":
+        return None
+    return done
+
+
+def _write_done(folder, record):
+    with atomic_path(os.path.join(folder, "done.json"), ".json") as tmp, open(tmp, "w") as fh:
+        json.dump(record, fh, indent=1, default=float)
+
+
+def _clear_done(folder):
+    try:
+        os.remove(os.path.join(folder, "done.json"))
+    except FileNotFoundError:
+        pass
+
+
+def failure_result(name, exc):
+    kind = type(exc).__name__
+    return {"name": name, "status": "failed", "error": f"{kind}: {exc}",
+            "traceback": "".join(traceback.format_exception(exc))}
+
+
+def _start_threads():
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+
+def settle_task(study):
+    """Settle the scene once, dry, with the walls at rest; writes OUT/settle/settled.npz. Returns a result
+    dict (status complete or failed; with ``skipped`` when it was already there)."""
+    _start_threads()
+    try:
+        folder = os.path.join(study["out"], "settle")
+        over = dict(study["set"])
+        over.update({"liquid.mode": "none", "particles.settle": True})
+        over.update(study["settle"]["set"])
+        over.update(THREAD_OVERRIDES)
+        scene = load_scene(study["scene"], over)
+        key = _key("settle", scene.to_toml())
+        done = _read_done(folder, key)
+        path = os.path.join(folder, "settled.npz")
+        if done is not None and os.path.isfile(path):
+            return dict(done["result"], skipped=True)
+        os.makedirs(folder, exist_ok=True)
+        _clear_done(folder)
+        t0 = time.perf_counter()
+        sim = Simulation(scene, threads=1)
+        save_state(path, sim)
+        wall = time.perf_counter() - t0
+        free = int((sim.P.inv_mass > 0).sum())
+        result = {"name": "settle", "status": "complete", "key": key, "start": path, "wall_s": wall,
+                  "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
+                  "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy()}
+        _write_done(folder, {"name": "settle", "key": key, "status": "complete", "result": result})
+        return dict(result, skipped=False)
+    except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
+        return failure_result("settle", exc)
+
+
+def run_task(study, run, settled=None, matched=None):
+    """One run of the study (in a worker process): returns a result dict (status complete, or failed with
+    the error; ``skipped`` when an identical complete run was already there). Never raises."""
+    _start_threads()
+    name = run["name"]
+    try:
+        if settled is not None and settled.get("status") != "complete":
+            raise RuntimeError("the shared settling failed: " + settled.get("error", "?"))
+        over = dict(study["set"])
+        if settled is not None:
+            over.update({"particles.start": settled["start"], "particles.settle": False})
+        over.update(run["overrides"])
+        if run.get("match"):
+            if matched is None or matched.get("status") != "complete":
+                raise RuntimeError(f"the matched fixed run {run['match']} failed"
+                                   + (f": {matched.get('error')}" if matched else ""))
+            over["liquid.water_content"] = float(matched["water_content"])
+        over.update(THREAD_OVERRIDES)
+        scene = load_scene(study["scene"], over)
+        folder = os.path.join(study["out"], name)
+        key = _key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
+                   run.get("mode"), run.get("dialect"), run.get("bridge_volume"),
+                   None if settled is None else settled.get("key"))
+        done = _read_done(folder, key)
+        if done is not None and os.path.isfile(os.path.join(folder, "study.nc")):
+            return dict(done["result"], skipped=True)
+        os.makedirs(folder, exist_ok=True)
+        _clear_done(folder)
+        result = _simulate(study, run, scene, folder, key)
+        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result})
+        return dict(result, skipped=False)
+    except Exception as exc:  # noqa: BLE001  (any failure of a run is its result)
+        return failure_result(name, exc)
+
+
+def _simulate(study, run, scene, folder, key):
+    """Run the scene for the study's duration with the series and fields recorders and LiquidWindows;
+    write the outputs of ``wetdem run`` (scene.toml, series.nc, fields.nc, checkpoint.npz: the final
+    state, when output.checkpoint is on) and study.nc. Returns the result dict."""
+    t0 = time.perf_counter()
+    sim = Simulation(scene, threads=1)
+    t_setup = time.perf_counter() - t0
+    duration = study["duration"]
+    free = sim.P.inv_mass > 0
+    initial = study_bridge_volume(scene, sim.P.radius[free])
+    series = SeriesRecorder()
+    fields = FieldRecorder(sim, duration, bridge_volume=initial)
+    windows = LiquidWindows(sim, fields.grid, duration, study["window"], study["snapshot_interval"])
+    t1 = time.perf_counter()
+    sim.run(duration, observers=[series, fields, windows], progress=False)
+    t_run = time.perf_counter() - t1
+    toml = scene.to_toml()
+    write_text(os.path.join(folder, "scene.toml"), toml)
+    series.write(os.path.join(folder, "series.nc"), toml)
+    fields.finish(sim)
+    ds = fields.dataset()
+    write_fields(ds, os.path.join(folder, "fields.nc"))
+    if scene["output"]["checkpoint"]:
+        save_state(os.path.join(folder, "checkpoint.npz"), sim)
+    mode = run.get("mode") or ("migration" if scene["liquid"]["mode"] == "migration" else "fixed")
+    dialect = run.get("dialect") or scene["liquid"]["dialect"]
+    coord = run.get("bridge_volume")
+    if coord is None:
+        coord = initial
+    cost = {"wall_s": time.perf_counter() - t0, "setup_s": t_setup, "run_s": t_run,
+            "n_particles": len(sim.P.radius), "n_free": int(free.sum()), "simulated_s": float(duration),
+            "steps": round(duration / sim.dt), "dt": float(sim.dt)}
+    study_ds, numbers = study_dataset(ds, windows, mode, dialect, float(coord), initial, cost, study["name"],
+                                      run["name"])
+    write_fields(study_ds, os.path.join(folder, "study.nc"))
+    return dict({"name": run["name"], "status": "complete", "key": key, "mode": mode, "dialect": dialect,
+                 "bridge_volume": float(coord), "initial_liquid_per_particle": initial,
+                 "liquid_mode": scene["liquid"]["mode"]}, **cost, **numbers)
