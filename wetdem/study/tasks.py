@@ -56,6 +56,7 @@ def _clear_done(folder):
 
 
 def failure_result(name, exc):
+    """The result dict of a task (or of a lost worker) that failed with ``exc``."""
     kind = type(exc).__name__
     return {"name": name, "status": "failed", "error": f"{kind}: {exc}",
             "traceback": "".join(traceback.format_exception(exc))}
