@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import wetdem
-from conftest import random_box_scene
+from scenes import random_box_scene
 
 
 def run_once(threads):

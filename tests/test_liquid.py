@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wetdem
-from conftest import random_box_scene
+from scenes import random_box_scene
 
 R = 1.1e-3
 THETA_DEG = 20.0

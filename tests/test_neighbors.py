@@ -4,7 +4,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 import wetdem
-from conftest import random_box_scene
+from scenes import random_box_scene
 
 
 def scene_without_none(scene):
