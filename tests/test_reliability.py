@@ -11,7 +11,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from contextlib import redirect_stderr, redirect_stdout
 
 import numpy as np
 import pytest
@@ -20,24 +19,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import wetdem
-from wetdem import cli
+from wetdem.io.atomic import TMP_PREFIX
 from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
 from wetdem.scene import SCHEMA, Table, TableList
 from wetdem.tomlwrite import dumps
+
+from scenes import run_cli, small_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.path.join(ROOT, "models")
 
 
 # ---- helpers ----------------------------------------------------------------------------------------
-def run_cli(argv):
-    """wetdem.cli.main in this process: (exit status, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        rc = cli.main(argv)
-    return rc, out.getvalue(), err.getvalue()
-
-
 def engine_arrays(sim):
     """Every mutable engine array (stored order) and the time, for bit comparisons."""
     out = {"time": np.array(sim.time), "counters": sim.counters.copy()}
@@ -56,21 +49,6 @@ def assert_same_bits(a, b):
     assert a.keys() == b.keys()
     bad = [k for k in a if a[k].shape != b[k].shape or a[k].tobytes() != b[k].tobytes()]
     assert not bad, f"arrays differ: {bad}"
-
-
-def small_scene(**sim):
-    """A small wet box with walls (explicit particles, fast to build)."""
-    rng = np.random.default_rng(5)
-    pos = [[x, y, z] for x in np.arange(0.002, 0.0181, 0.0032) for y in np.arange(0.002, 0.0181, 0.0032)
-           for z in (0.002, 0.0055, 0.009)]
-    pos = (np.array(pos) + rng.uniform(-2e-4, 2e-4, (len(pos), 3))).tolist()
-    return {
-        "simulation": dict({"duration": 0.01, "progress": False, "threads": 1, "output_interval": 0.002}, **sim),
-        "liquid": {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11},
-        "particles": {"positions": pos, "radii": rng.uniform(0.99e-3, 1.21e-3, len(pos)).tolist()},
-        "geometry": {"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [0.02, 0.02, 0.03]},
-        "output": {"fields": True},
-    }
 
 
 # ---- checkpoint and restart: the same bits ----------------------------------------------------------
@@ -187,14 +165,14 @@ def test_kill9_at_random_moments_then_resume(tmp_path):
             proc.send_signal(signal.SIGKILL)
             kills += 1
         proc.wait()
-        mid_write += any(n.startswith(".tmp-") for n in os.listdir(out))
+        mid_write += any(n.startswith(TMP_PREFIX) for n in os.listdir(out))
         _check_readable(out)
         argv = [sys.executable, "-m", "wetdem.cli", "run", "--resume", str(out), "--quiet"]
     res = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert kills >= 1
     _same_outputs(ref, out)
-    assert not [n for n in os.listdir(out) if n.startswith(".tmp-")]
+    assert not [n for n in os.listdir(out) if n.startswith(TMP_PREFIX)]
     res = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)     # a complete run: nothing to do
     assert res.returncode == 0 and "complete" in res.stdout
 
@@ -244,7 +222,7 @@ def test_full_disk_during_a_checkpoint_keeps_the_previous_one(tmp_path, monkeypa
     assert "Traceback" not in err
     ck = load_checkpoint(str(out / "checkpoint.npz"))           # the second checkpoint (the first after t = 0)
     assert ck["meta"]["step_count"] > 0 and not ck["meta"]["complete"]
-    assert not [n for n in os.listdir(out) if n.startswith(".tmp-")]
+    assert not [n for n in os.listdir(out) if n.startswith(TMP_PREFIX)]
     assert (out / "error.txt").read_text().strip() == err.strip()
     monkeypatch.setattr(np, "savez", real)
     rc, _, err = run_cli(["run", "--resume", str(out), "--quiet"])
@@ -259,7 +237,7 @@ def test_no_room_is_refused_before_the_work(tmp_path, monkeypatch):
     out = tmp_path / "full"
     rc, _, err = run_cli(["run", scene, "--out", str(out), "--quiet"])
     assert rc == 2 and "--out" in err and "MB free" in err
-    assert set(os.listdir(out)) == {"error.txt"}
+    assert not out.exists()                     # refused before the work: no folder is created
 
 
 def test_bad_input_creates_no_folder(tmp_path):

@@ -1,5 +1,9 @@
 """wetdem: discrete element method for weakly wetted granular materials."""
-from .threads import prefer_openmp
+from .interrupt import early
+
+early()           # `wetdem run` only: a signal while the package is imported is acted on when the run begins
+
+from .threads import prefer_openmp  # noqa: E402
 
 prefer_openmp()   # before any parallel region runs
 

@@ -20,10 +20,15 @@ def _parse_sets(items):
 
 
 def cmd_run(args):
-    from .runner import resume, run_scene
+    from .interrupt import Interrupted, check
+    from .runner import before_the_run, resume, run_scene
+    try:
+        check()       # a signal while Python started (wetdem.interrupt.early) stops the run here
+    except Interrupted as exc:
+        raise before_the_run(exc, args.resume is not None, args.resume or args.out) from None
     if args.resume is not None:
         given = [name for name, v in (("SCENE", args.scene), ("--out", args.out), ("--set", args.set),
-                                      ("--duration", args.duration)) if v]
+                                      ("--duration", args.duration), ("--overwrite", args.overwrite)) if v]
         if given:
             raise SceneError(given[0], "does not go with --resume DIR (the scene, its overrides and the duration "
                              "come from the run's checkpoint)")
@@ -33,7 +38,7 @@ def cmd_run(args):
     if args.out is None:
         raise SceneError("--out", "wetdem run needs an output folder: --out DIR")
     return run_scene(args.scene, args.out, _parse_sets(args.set), duration=args.duration, threads=args.threads,
-                     quiet=args.quiet)
+                     quiet=args.quiet, overwrite=args.overwrite)
 
 
 def cmd_inspect(args):
@@ -62,6 +67,8 @@ def build_parser():
     run.add_argument("--out", default=None, help="output folder (required with SCENE)")
     run.add_argument("--resume", default=None, metavar="DIR",
                      help="continue the interrupted run in DIR from its last checkpoint (docs/reliability.md)")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace an earlier run in --out DIR (only the files a wetdem run makes are removed)")
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
     run.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scene's)")
     run.add_argument("--threads", type=int, default=None, help="numba threads (default: the scene's)")
@@ -97,39 +104,73 @@ def build_parser():
     return parser
 
 
-def _report(args, message):
-    """The one-line message on stderr, and (wetdem run) in DIR/error.txt."""
+def _report(args, message, into_folder=True):
+    """The one-line message on stderr, and (wetdem run, ``into_folder``) in DIR/error.txt."""
     print(message, file=sys.stderr)
-    if getattr(args, "func", None) is cmd_run:
+    if into_folder and getattr(args, "func", None) is cmd_run:
         from .runner import write_error_report
         write_error_report(args.resume or args.out, message)
 
 
-def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except SceneError as exc:
-        _report(args, f"wetdem: error: {exc}")
+def _resume_hint(args):
+    from .runner import resume_hint
+    return resume_hint(args.resume or args.out) if getattr(args, "func", None) is cmd_run else "start again"
+
+
+def _fail(args, exc):
+    """Report an exception that ended a command in one line; its exit status."""
+    from .errors import OutFolderError
+    from .interrupt import Interrupted, signal_name
+    if isinstance(exc, SceneError):
+        _report(args, f"wetdem: error: {exc}", into_folder=not isinstance(exc, OutFolderError))
         return 2
-    except SimulationError as exc:
+    if isinstance(exc, SimulationError):
         _report(args, f"wetdem: run stopped: {exc}")      # wetdem.runner adds the causes and the checkpoint
         return 3
-    except OSError as exc:
+    if isinstance(exc, OSError):
         where = f" {exc.filename}" if exc.filename else ""
         _report(args, f"wetdem: error: cannot write{where}: {exc.strerror or exc} (earlier complete files are "
-                "kept; wetdem run --resume DIR continues from the last checkpoint)")
+                f"kept; {_resume_hint(args)})")
         return 4
-    except KeyboardInterrupt:
-        _report(args, "wetdem: interrupted (wetdem run --resume DIR continues from the last checkpoint)")
+    if isinstance(exc, Interrupted):           # wetdem.runner says what was checkpointed
+        _report(args, f"wetdem: {exc.message or f'stopped by {signal_name(exc.signum)}; {_resume_hint(args)}'}")
+        return 128 + exc.signum
+    if isinstance(exc, KeyboardInterrupt):
+        _report(args, f"wetdem: interrupted ({_resume_hint(args)})")
         return 130
-    except Exception as exc:      # a bug, not bad input: one line, the traceback with WETDEM_TRACEBACK=1
-        if os.environ.get("WETDEM_TRACEBACK"):
-            raise
+    if isinstance(exc, Exception) and not os.environ.get("WETDEM_TRACEBACK"):
+        # a bug, not bad input: one line, the traceback with WETDEM_TRACEBACK=1
         _report(args, f"wetdem: internal error: {type(exc).__name__}: {exc} (set WETDEM_TRACEBACK=1 for the "
                 "traceback; please report it)")
         return 70
+    raise exc
+
+
+def _call(args):
+    """Run the command; every failure becomes one line and an exit status. Once a failure is being
+    reported, a signal no longer breaks in (wetdem.interrupt.stopping)."""
+    from . import interrupt
+    try:
+        try:
+            return args.func(args)
+        except BaseException as exc:
+            interrupt.stopping()
+            return _fail(args, exc)
+    except interrupt.Interrupted as exc:      # a signal in the moment before stopping() took effect
+        interrupt.stopping()
+        return _fail(args, exc)
+
+
+def main(argv=None):
+    """``wetdem`` on ``argv``; ``wetdem run`` stops at a safe point on SIGINT, SIGTERM and SIGHUP
+    (wetdem.interrupt; the previous handlers are back when it returns)."""
+    from . import interrupt
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.func is not cmd_run:
+        return _call(args)
+    with interrupt.installed():
+        return _call(args)
 
 
 if __name__ == "__main__":

@@ -16,3 +16,8 @@ class SceneError(ValueError):
 
 class SimulationError(RuntimeError):
     """The run cannot go on without losing data (an unstable step, a bridge lost by the list)."""
+
+
+class OutFolderError(SceneError):
+    """The output folder belongs to something else (another run, a live run, the scene itself): refused
+    before any work, and nothing is written there (no error.txt)."""

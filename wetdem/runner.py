@@ -1,32 +1,49 @@
 """``wetdem run`` and ``wetdem run --resume DIR``: a run that survives being killed.
 
 Order of work (docs/reliability.md):
-1. the scene is validated (every key; nothing is written before it passes);
-2. the output folder is created and probed: writable, and enough free space for the checkpoints and
-   outputs of this many particles (a clear error now, not after hours of work);
+1. the scene is validated (every key; nothing is written before it passes); a scene file that is DIR's
+   own scene.toml is refused;
+2. DIR is probed without creating it: it (or, when it does not exist, its nearest existing parent) is
+   writable and has enough free space for the checkpoints and outputs of this many particles (a clear
+   error now, not after hours of work). An existing DIR is locked (DIR/.wetdem.lock, an exclusive flock
+   held to the end) and refused when it holds an earlier run, unless ``--overwrite``;
 3. the Simulation is built (dt against the stability bound, the cell against the neighbour cells;
-   generation and settling), then DIR/scene.toml and DIR/settled.npz are written;
-4. the run writes DIR/checkpoint.npz (and DIR/series.nc so far) at its start and every
-   ``output.checkpoint_interval``, and at its end series.nc, fields.nc and the final checkpoint (last, so
-   a complete checkpoint means complete outputs). Every file goes through a temporary file and a rename.
-On any error the one-line message also goes to DIR/error.txt when DIR exists (removed again by the next
-good run); with bad input that is the only file the run leaves in DIR, and a DIR that did not exist is
-not created. A run stopped by a check (SimulationError, exit status 3) keeps series.nc up to the stop
-and the last checkpoint, which passed every check; the message names it, its time and the likely causes.
+   generation and settling); only then is a new DIR created and locked, and with ``--overwrite`` the
+   earlier run's files removed (those a run makes, nothing else); stale temporary files are removed
+   under the lock;
+4. DIR/scene.toml and DIR/settled.npz are written; the run writes DIR/checkpoint.npz (and DIR/series.nc
+   so far) at its start and every ``output.checkpoint_interval``; at its end the checkpoint with the
+   recorders first, then series.nc and fields.nc, then the final checkpoint marked complete (a resume
+   of a folder whose outputs failed just writes them). Every file goes through a temporary file and a
+   rename.
+On any error the one-line message also goes to DIR/error.txt when DIR exists and is this run's (removed
+again by the next good run); bad input leaves no new folder. A run stopped by a check (SimulationError,
+exit status 3) keeps series.nc up to the stop and the last checkpoint, which passed every check; the
+message names it, its time and the likely causes. A run stopped by SIGINT, SIGTERM or SIGHUP
+(wetdem.interrupt) checkpoints the step it reached and exits with 128 + the signal number.
 
 ``--resume DIR`` rebuilds the Simulation from the checkpoint (bit for bit, wetdem.io.checkpoint), restores
 the recorders (series rows, field accumulators, VTK index) and runs the remaining steps: the outputs are
 those of a run that was never interrupted.
 """
+import copy
+import errno
+import fcntl
+import io
 import os
 import shutil
+import tempfile
 
 import numpy as np
 
-from .errors import SceneError, SimulationError
+from .errors import OutFolderError, SceneError, SimulationError
+from .interrupt import Interrupted, signal_name
 
 ERROR_FILE = "error.txt"
-PROBE = ".wetdem-write-test"
+LOCK_FILE = ".wetdem.lock"
+PROBE = ".wetdem-write-test-"
+RUN_FILES = ("fields.nc", "series.nc", "scene.toml", "checkpoint.npz", "settled.npz")   # and vtk/
+VTK_FOLDER = "vtk"
 BYTES_PER_PARTICLE = 6000          # checkpoint + its temporary copy + settled.npz, about (measured ~1.5 kB each)
 SPARE_BYTES = 2 ** 20
 
@@ -43,23 +60,49 @@ def write_error_report(folder, message):
         pass
 
 
+def resume_hint(folder):
+    """How to go on after the run in ``folder`` ended early: ``--resume`` when it holds a checkpoint,
+    else that none was written."""
+    path = os.path.join(folder or "", "checkpoint.npz")
+    if folder and os.path.isfile(path):
+        return f"wetdem run --resume {folder} continues from {path}"
+    return "no checkpoint was written, so the run must start again"
+
+
 def _free_bytes(folder):
     return shutil.disk_usage(folder).free
 
 
-def prepare_out(folder, need_bytes=0):
-    """Create the output folder and prove it is writable and has room before any work is spent."""
+def _nearest_existing(path):
+    """``path`` or its nearest existing parent."""
+    path = os.path.abspath(path)
+    while not os.path.exists(path):
+        path = os.path.dirname(path)
+    return path
+
+
+def probe_out(folder, need_bytes=0):
+    """Prove before any work that the output folder can be written and has room, creating nothing: a
+    folder that does not exist yet is probed in its nearest existing parent (it is created there once the
+    Simulation is built, make_out)."""
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise SceneError("--out", "is a file, not a folder", folder)
+    where = _nearest_existing(folder)
     try:
-        os.makedirs(folder, exist_ok=True)
-        probe = os.path.join(folder, PROBE)
-        with open(probe, "w") as fh:
-            fh.write("ok")
-        os.remove(probe)
+        if not os.path.isdir(where):
+            raise OSError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), where)
+        os.rmdir(tempfile.mkdtemp(prefix=PROBE, dir=where))
     except OSError as exc:
         raise SceneError("--out", f"cannot write there: {exc.strerror}", folder) from None
-    check_space(folder, need_bytes)
+    check_space(where, need_bytes)
+
+
+def make_out(folder):
+    """Create the output folder (once the Simulation is built)."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise SceneError("--out", f"cannot write there: {exc.strerror}", folder) from None
 
 
 def check_space(folder, need_bytes):
@@ -68,6 +111,124 @@ def check_space(folder, need_bytes):
     if free < need:
         raise SceneError("--out", f"only {free / 1e6:.3g} MB free on that disk; this run needs about "
                          f"{need / 1e6:.3g} MB for its checkpoints and outputs", folder)
+
+
+def run_files(folder):
+    """The outputs of a wetdem run that ``folder`` holds (error.txt alone is no run: a refused run leaves it)."""
+    found = [name for name in RUN_FILES if os.path.isfile(os.path.join(folder, name))]
+    if os.path.isdir(os.path.join(folder, VTK_FOLDER)):
+        found.append(VTK_FOLDER + "/")
+    return found
+
+
+def refuse_earlier_run(folder, overwrite):
+    """OutFolderError when ``folder`` holds an earlier run and ``overwrite`` is not given."""
+    found = run_files(folder)
+    if found and not overwrite:
+        also = f", or wetdem run --resume {folder} to continue it" if "checkpoint.npz" in found else ""
+        raise OutFolderError("--out", f"{folder} holds an earlier wetdem run ({', '.join(found)}); pass "
+                             f"--overwrite to replace it{also}")
+
+
+def remove_earlier_run(folder):
+    """``--overwrite``: remove the files a wetdem run makes in ``folder`` (and nothing else)."""
+    from .io.vtk import is_output
+    for name in RUN_FILES + (ERROR_FILE,):
+        path = os.path.join(folder, name)
+        if os.path.isfile(path):
+            os.remove(path)
+    vtk = os.path.join(folder, VTK_FOLDER)
+    if os.path.isdir(vtk):
+        for name in os.listdir(vtk):
+            if is_output(name):
+                os.remove(os.path.join(vtk, name))
+        if not os.listdir(vtk):
+            os.rmdir(vtk)
+
+
+def refuse_own_scene(scene_path, out):
+    """OutFolderError when the scene file is DIR/scene.toml, which the run would overwrite."""
+    own = os.path.join(out, "scene.toml")
+    if os.path.isfile(scene_path) and os.path.isfile(own) and os.path.samefile(scene_path, own):
+        raise OutFolderError("SCENE", f"{scene_path} is the scene.toml of the output folder {out}, which the "
+                             f"run would overwrite; copy it elsewhere first, or continue that run with "
+                             f"wetdem run --resume {out}")
+
+
+class FolderLock:
+    """An exclusive non-blocking flock on DIR/.wetdem.lock, held while a run writes into DIR. The file holds
+    the holder's pid and is removed when the lock is let go; after a kill -9 the file stays but the
+    kernel has released the lock, so the next run takes it."""
+
+    def __init__(self, folder, key="--out"):
+        self.folder = folder
+        self.key = key
+        self.path = os.path.join(folder, LOCK_FILE)
+        self.fd = None
+
+    @property
+    def held(self):
+        return self.fd is not None
+
+    def acquire(self):
+        """Take the lock, or OutFolderError naming the pid of the run that holds it."""
+        while True:           # retried when the last holder removed the file between our open and flock
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise SceneError(self.key, f"cannot write there: {exc.strerror}", self.folder) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+                os.close(fd)
+                raise OutFolderError(self.key, f"{self.folder} is in use by another wetdem run (pid {pid})") \
+                    from None
+            except OSError as exc:
+                os.close(fd)
+                raise SceneError(self.key, f"cannot lock {self.path}: {exc.strerror}") from None
+            if self._names(fd):
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                self.fd = fd
+                return
+            os.close(fd)
+
+    def _names(self, fd):
+        """Whether the locked file is still the one at ``self.path``."""
+        try:
+            here, there = os.fstat(fd), os.stat(self.path)
+        except FileNotFoundError:
+            return False
+        return (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
+
+    def release(self):
+        """Remove the lock file and let the lock go (nothing when not held)."""
+        if self.fd is None:
+            return
+        try:
+            os.remove(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+
+def _clear_stale(folder):
+    """Under the folder's lock: remove a previous error report and the temporary files of a killed wetdem
+    run (``.wetdem-tmp-*``; no other wetdem run writes here now, and nothing else is touched)."""
+    from .io.atomic import TMP_PREFIX
+    path = os.path.join(folder, ERROR_FILE)
+    if os.path.exists(path):
+        os.remove(path)
+    for where in (folder, os.path.join(folder, VTK_FOLDER)):
+        if os.path.isdir(where):
+            for name in os.listdir(where):
+                if name.startswith(TMP_PREFIX):
+                    try:
+                        os.remove(os.path.join(where, name))
+                    except OSError:
+                        pass
 
 
 def _estimate_particles(scene):
@@ -89,19 +250,6 @@ def _need_bytes(sim, fields):
     if fields is not None:
         need += 2 * fields.acc.acc.nbytes + 2 * fields.acc.hist.nbytes
     return need
-
-
-def _clear_error(folder):
-    """Remove a previous error report and the temporary files a killed run left behind."""
-    path = os.path.join(folder, ERROR_FILE)
-    if os.path.exists(path):
-        os.remove(path)
-    for name in os.listdir(folder):
-        if name.startswith(".tmp-"):
-            try:
-                os.remove(os.path.join(folder, name))
-            except OSError:
-                pass
 
 
 class Checkpointer:
@@ -180,27 +328,59 @@ def _checkpoint_steps(scene, sim, run_steps):
     return max(1, int(round(value / sim.dt)))
 
 
-def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=False):
-    """``wetdem run SCENE --out DIR``: validate, probe DIR, build, run with checkpoints, write outputs."""
-    from .io.atomic import write_text
-    from .io.series import SeriesRecorder
-    from .io.state_file import save_state
-    from .guard import Guard
-    from .scene import load_scene
-    from .simulation import Simulation
+def before_the_run(exc, resumed, out):
+    """The Interrupted to raise for a signal before the timed run began (nothing new was checkpointed)."""
+    head = f"stopped by {signal_name(exc.signum)} before the "
+    if resumed:
+        return Interrupted(exc.signum, head + f"resumed run began; the checkpoint is unchanged: {resume_hint(out)}")
+    return Interrupted(exc.signum, head + "timed run began (the scene was being built and settled); no checkpoint "
+                       "exists yet: start the run again (the same wetdem run command)")
 
+
+def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=False, overwrite=False):
+    """``wetdem run SCENE --out DIR``: validate, probe DIR, build, run with checkpoints, write outputs.
+    ``overwrite``: replace an earlier run in DIR (its files only)."""
+    from .scene import load_scene
+
+    refuse_own_scene(scene_path, out)
     scene = load_scene(scene_path, sets)
     if duration is not None and not (np.isfinite(duration) and duration > 0):
         raise SceneError("--duration", "must be a positive number of seconds", duration)
     if threads is not None and threads < 0:
         raise SceneError("--threads", "must be >= 0", threads)
-    prepare_out(out, BYTES_PER_PARTICLE * _estimate_particles(scene))
+    probe_out(out, BYTES_PER_PARTICLE * _estimate_particles(scene))
+    lock = FolderLock(out)
+    try:
+        if os.path.isdir(out):
+            lock.acquire()
+            refuse_earlier_run(out, overwrite)
+        try:
+            sim, recorders, meta = _build(scene, out, duration, threads, overwrite, lock)
+        except Interrupted as exc:
+            raise before_the_run(exc, False, out) from None
+        return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=False)
+    finally:
+        lock.release()
+
+
+def _build(scene, out, duration, threads, overwrite, lock):
+    """The Simulation (generated and settled), then DIR (created, locked, an earlier run removed with
+    ``overwrite``, stale files cleared) and the recorders; (sim, recorders, meta)."""
+    from .guard import Guard
+    from .io.series import SeriesRecorder
+    from .simulation import Simulation
     try:
         sim = Simulation(scene, threads=threads)
     except SimulationError as exc:
         raise SimulationError(f"{exc} (while the scene was built and settled, before the first checkpoint; "
                               "likely causes: particles placed overlapping, or contacts too stiff for "
                               "simulation.dt)") from None
+    if not lock.held:
+        make_out(out)
+        lock.acquire()
+        refuse_earlier_run(out, overwrite)       # another run may have come and gone while this one was built
+    if overwrite:
+        remove_earlier_run(out)
     duration = scene["simulation"]["duration"] if duration is None else duration
     run_steps = int(round(duration / sim.dt))
     series = SeriesRecorder(Guard(sim))
@@ -209,32 +389,44 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         from .fields import FieldRecorder
         fields = FieldRecorder(sim, duration)
     check_space(out, _need_bytes(sim, fields))
-    _clear_error(out)
-    toml = scene.to_toml()
-    write_text(os.path.join(out, "scene.toml"), toml)
-    if scene["particles"]["settle"]:
-        save_state(os.path.join(out, "settled.npz"), sim)
+    _clear_stale(out)
     vtk = None
     if scene["output"]["vtk_interval"] > 0:
         from .io.vtk import VtkWriter
-        vtk = VtkWriter(os.path.join(out, "vtk"), round(scene["output"]["vtk_interval"] / sim.dt))
+        vtk = VtkWriter(os.path.join(out, VTK_FOLDER), round(scene["output"]["vtk_interval"] / sim.dt))
     meta = dict(run_start_step=int(sim.step_count), run_steps=run_steps, duration=float(duration),
-                settled=bool(scene["particles"]["settle"]), scene=toml,
+                settled=bool(scene["particles"]["settle"]), scene=scene.to_toml(),
                 checkpoint_steps=_checkpoint_steps(scene, sim, run_steps))
-    recorders = dict(series=series, fields=fields, vtk=vtk)
-    return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=False)
+    return sim, dict(series=series, fields=fields, vtk=vtk), meta
 
 
 def resume(out, threads=None, quiet=False):
     """``wetdem run --resume DIR``: continue the run in DIR from its last checkpoint to its end."""
+    if not os.path.isdir(out):
+        raise SceneError("--resume", "is not a folder", out)
+    lock = FolderLock(out, "--resume")
+    lock.acquire()
+    try:
+        try:
+            built = _rebuild(out, threads)
+        except Interrupted as exc:
+            raise before_the_run(exc, True, out) from None
+        if built is None:
+            return 0
+        sim, scene, recorders, meta = built
+        return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=True)
+    finally:
+        lock.release()
+
+
+def _rebuild(out, threads):
+    """The Simulation and recorders of the checkpoint in DIR, (sim, scene, recorders, meta); None (after
+    saying so) when the run there is complete."""
     import tomllib
-    from .io.atomic import write_text
     from .io.checkpoint import load_checkpoint, load_recorders
     from .scene import load_scene
     from .simulation import Simulation
 
-    if not os.path.isdir(out):
-        raise SceneError("--resume", "is not a folder", out)
     path = os.path.join(out, "checkpoint.npz")
     if not os.path.isfile(path):
         raise SceneError("--resume", "holds no checkpoint.npz (the run was never checkpointed)", out)
@@ -245,32 +437,92 @@ def resume(out, threads=None, quiet=False):
     if meta.get("complete"):
         print(f"wetdem: the run in {out}/ is complete (t = {meta['start_time'] + meta['step_count'] * meta['dt']:.4g} s); "
               "nothing to resume")
-        return 0
-    toml = meta["scene"]
-    data = tomllib.loads(toml)
+        return None
+    data = tomllib.loads(meta["scene"])
     start = data.get("particles", {}).get("start")
     if start is not None and not os.path.isfile(os.path.join(out, start)):
         data["particles"]["start"] = os.path.abspath(path)   # the checkpoint supersedes the start state
     scene = load_scene(data)
-    prepare_out(out)
+    probe_out(out)
     recorders = load_recorders(ckpt)
     if recorders is None:
         raise SceneError("--resume", "the checkpoint holds no recorder state", path)
     sim = Simulation(scene, threads=meta["threads"] if threads is None else threads, restart=ckpt)
     check_space(out, _need_bytes(sim, recorders.get("fields")))
-    _clear_error(out)
-    if not os.path.isfile(os.path.join(out, "scene.toml")):
-        write_text(os.path.join(out, "scene.toml"), toml)
+    _clear_stale(out)
     if recorders.get("vtk") is not None:
-        recorders["vtk"].folder = os.path.join(out, "vtk")
+        recorders["vtk"].folder = os.path.join(out, VTK_FOLDER)
         os.makedirs(recorders["vtk"].folder, exist_ok=True)
     if recorders["series"].guard is not None:
         recorders["series"].guard.stream = None
-    return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=True)
+    return sim, scene, recorders, meta
+
+
+def _write_start(sim, scene, out, meta, resumed):
+    """DIR/scene.toml (a resume writes it only when it is missing) and, after settling, DIR/settled.npz."""
+    from .io.atomic import write_text
+    from .io.state_file import save_state
+    path = os.path.join(out, "scene.toml")
+    if not resumed or not os.path.isfile(path):
+        write_text(path, meta["scene"])
+    if not resumed and scene["particles"]["settle"]:
+        save_state(os.path.join(out, "settled.npz"), sim)
+
+
+def _write_end(sim, scene, out, recorders, meta):
+    """The end of the run: the checkpoint with the recorders first (a resume from it only writes the
+    outputs), then series.nc and fields.nc, then the final checkpoint marked complete (or none, with
+    output.checkpoint = false)."""
+    from .io.checkpoint import save_checkpoint
+    path = os.path.join(out, "checkpoint.npz")
+    save_checkpoint(path, sim, dict(meta, complete=False), recorders)
+    recorders["series"].write(os.path.join(out, "series.nc"), meta["scene"])
+    if recorders["fields"] is not None:
+        recorders["fields"].finish(sim)
+        recorders["fields"].write(os.path.join(out, "fields.nc"))
+    if scene["output"]["checkpoint"]:
+        save_checkpoint(path, sim, dict(meta, complete=True))
+    else:
+        os.remove(path)
+
+
+def _guard_failure(guard, sim):
+    """None when ``sim`` passes the guard's checks, else what fails. The checks run on a copy (its warnings
+    muted), so the guard's record (lowest energy, escapes reported) stays that of a run never stopped here."""
+    if guard is None:
+        return None
+    probe = copy.deepcopy(guard)
+    probe.stream = io.StringIO()
+    try:
+        probe(sim)
+    except SimulationError as exc:
+        return str(exc)
+    return None
+
+
+def _stopped(signum, sim, out, recorders, meta, complete):
+    """After a signal in the timed run: a checkpoint of the step reached (every observer has seen it; only
+    when it passes the guard's checks) and series.nc so far; the Interrupted with the one-line message."""
+    from .io.checkpoint import save_checkpoint
+    head = f"stopped by {signal_name(signum)} at t = {sim.time:.6g} s"
+    if complete:
+        return Interrupted(signum, f"{head}, after the run had completed; its outputs in {out}/ are complete")
+    path = os.path.join(out, "checkpoint.npz")
+    failure = _guard_failure(recorders["series"].guard, sim)
+    if failure is None:
+        save_checkpoint(path, sim, dict(meta, complete=False), recorders)
+    recorders["series"].write(os.path.join(out, "series.nc"), meta["scene"])
+    if failure is None:
+        return Interrupted(signum, f"{head}; checkpoint {path} written; wetdem run --resume {out} continues")
+    return Interrupted(signum, f"{head}; that state fails the checks ({failure}), so it was not checkpointed; "
+                       f"{resume_hint(out)}")
 
 
 def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
-    from .io.checkpoint import save_checkpoint
+    """Write the start files, run the remaining steps with the observers (and the checkpointer), write the
+    end files. From the first file to the last this is one deferred section (wetdem.interrupt): a signal
+    is acted on at the run loop's safe points, or after the end files."""
+    from . import interrupt
     series, fields, vtk = recorders["series"], recorders["fields"], recorders["vtk"]
     toml = meta["scene"]
     end_step = meta["run_start_step"] + meta["run_steps"]
@@ -283,20 +535,20 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
     if resumed:
         observers = [_SkipFirst(obs) for obs in observers]
     resumed_time = sim.time if resumed else None
+    complete = False
     try:
-        sim.run(remaining * sim.dt, observers=observers, progress=False if quiet else None)
+        with interrupt.deferred():
+            _write_start(sim, scene, out, meta, resumed)
+            if remaining > 0:
+                sim.run(remaining * sim.dt, observers=observers, progress=False if quiet else None)
+            _write_end(sim, scene, out, recorders, meta)
+            complete = True
     except SimulationError as exc:
+        interrupt.stopping()
         series.write(os.path.join(out, "series.nc"), toml)    # the rows up to the failure, for a look
         raise SimulationError(f"{exc}; {stop_report(sim, out, checkpointer, resumed_time)}") from None
-    series.write(os.path.join(out, "series.nc"), toml)
-    if fields is not None:
-        fields.finish(sim)
-        fields.write(os.path.join(out, "fields.nc"))
-    ckpt_path = os.path.join(out, "checkpoint.npz")
-    if scene["output"]["checkpoint"]:
-        save_checkpoint(ckpt_path, sim, dict(meta, complete=True))
-    elif os.path.exists(ckpt_path):
-        os.remove(ckpt_path)
+    except Interrupted as exc:
+        raise _stopped(exc.signum, sim, out, recorders, meta, complete) from None
     written = ["series.nc", "scene.toml"] + (["fields.nc"] if fields is not None else []) \
         + (["settled.npz"] if meta.get("settled") else []) \
         + (["checkpoint.npz"] if scene["output"]["checkpoint"] else []) \

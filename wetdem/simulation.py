@@ -8,6 +8,7 @@ import numba
 import numpy as np
 
 from . import engine
+from . import interrupt
 from .errors import SceneError, SimulationError
 from .generate import generate
 from .geometry import split_bottom
@@ -382,6 +383,7 @@ class Simulation:
             raise SimulationError(f"non-finite positions or velocities at t = {self.time:.6g} s "
                                   f"(dt = {self.dt:.3g} s too large?)")
 
+    @interrupt.deferred()       # wetdem run's signals: acted on at check() below (wetdem.interrupt)
     def run(self, duration=None, observers=(), progress=None):
         """Run for ``duration`` seconds (default: the scene's simulation.duration); each observer is
         called as ``observer(sim)`` at the start, at every output interval and at the end — or, when it has
@@ -399,6 +401,7 @@ class Simulation:
         for obs in observers:
             obs(self)
         while done < total_steps:
+            interrupt.check()     # every observer has seen the last step: a safe point to stop
             n = min(chunk, total_steps - done, min(c - self.step_count % c for c in stops))
             t0 = _time.perf_counter()
             self.advance(n)

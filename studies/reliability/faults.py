@@ -21,6 +21,8 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "tests")]
 import test_reliability as T  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from wetdem.io.atomic import TMP_PREFIX  # noqa: E402
+
 
 def _mtime(path):
     try:
@@ -60,9 +62,9 @@ def main(argv=None):
             proc.send_signal(signal.SIGKILL)
         proc.wait()
         names = sorted(os.listdir(out))
-        tmp = [n for n in names if n.startswith(".tmp-")]
+        tmp = [n for n in names if n.startswith(TMP_PREFIX)]
         row = {"attempt": attempt, "killed": killed, "after_s": round(time.time() - t_start, 3),
-               "temporary_files_left": tmp, "files": [n for n in names if not n.startswith(".tmp-")]}
+               "temporary_files_left": tmp, "files": [n for n in names if not n.startswith(TMP_PREFIX)]}
         try:
             T._check_readable(str(out))
             from wetdem.io.checkpoint import load_checkpoint
@@ -86,7 +88,7 @@ def main(argv=None):
                "killed_mid_write": sum(bool(r["temporary_files_left"]) for r in rows),
                "readable_after_kill": sum(r["readable"] for r in rows), "final_resume_status": res.returncode,
                "identical_to_uninterrupted": same, "reference_wall_s": round(t_ref, 2),
-               "temporary_files_after_resume": [n for n in os.listdir(out) if n.startswith(".tmp-")]}
+               "temporary_files_after_resume": [n for n in os.listdir(out) if n.startswith(TMP_PREFIX)]}
     print(json.dumps(summary, indent=1))
     dest = os.path.join(ROOT, "studies", "reliability", "out")
     os.makedirs(dest, exist_ok=True)

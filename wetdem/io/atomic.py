@@ -1,7 +1,19 @@
-"""Write-to-temporary-then-rename, so a run killed mid-write leaves the previous complete file."""
+"""Write-to-temporary-then-rename, so a run killed mid-write leaves the previous complete file.
+
+Temporary files are named ``.wetdem-tmp-*`` (``TMP_PREFIX``): wetdem.runner removes stale ones, and only
+those, while it holds the folder's lock. A write is a ``wetdem.interrupt.deferred`` section: a signal
+waits for it to finish (or fail) and never leaves a half-closed netCDF file or a held file lock behind.
+"""
+import errno
 import os
+import shutil
 import tempfile
 from contextlib import contextmanager
+
+from ..interrupt import deferred
+
+TMP_PREFIX = ".wetdem-tmp-"
+SPARE_BYTES = 2 ** 20       # a write that failed with less free space than its size plus this: a full disk
 
 
 def _umask():
@@ -30,18 +42,35 @@ def atomic_path(path, suffix=""):
     The temporary file is flushed to disk before the rename and the folder after it, so the target is
     always either the previous complete file or the new complete one (also after a kill -9 or a crash);
     a failed write removes the temporary file and leaves the target alone."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    os.close(fd)
+    with deferred():
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix=suffix, dir=folder)
+        os.close(fd)
+        try:
+            yield tmp
+            os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; outputs get the usual permissions
+            _fsync(tmp)
+            os.replace(tmp, path)
+            _fsync(folder, directory=True)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+
+
+def write_failure(exc, path, nbytes=0):
+    """The error to raise for a failed write of ``path`` (about ``nbytes`` long): an OSError naming
+    ``path``. netCDF4/HDF5 report a full disk as something else ("Permission denied", "NetCDF: HDF
+    error"), so with less free space left in the folder than ``nbytes`` plus 1 MiB it is ENOSPC. Any
+    other non-OSError is returned as it is."""
     try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; outputs get the usual permissions
-        _fsync(tmp)
-        os.replace(tmp, path)
-        _fsync(folder, directory=True)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        full = shutil.disk_usage(os.path.dirname(os.path.abspath(path))).free < nbytes + SPARE_BYTES
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), path)
+    if isinstance(exc, OSError):
+        return OSError(exc.errno, exc.strerror or str(exc), path)
+    return exc
 
 
 def write_text(path, text):
@@ -51,4 +80,4 @@ def write_text(path, text):
             with open(tmp, "w") as fh:
                 fh.write(text)
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror or str(exc), path) from None
+        raise write_failure(exc, path, len(text)) from None

@@ -25,7 +25,7 @@ from ..fields import (
     PERIODIC,
     VOLUME,
 )
-from .atomic import atomic_path
+from .atomic import atomic_path, write_failure
 
 BOUND_NAMES = {0: "open", MIRROR: "mirror", PERIODIC: "periodic"}
 ZONES = ["all", "band", "outside"]
@@ -165,7 +165,11 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
 
 
 def write_fields(ds, path):
-    """Write a fields Dataset to ``path`` (netCDF4, zlib level 4), atomically."""
+    """Write a fields Dataset to ``path`` (netCDF4, zlib level 4), atomically; a failure raises OSError
+    naming ``path`` (ENOSPC when the disk is full, whatever netCDF4 said: wetdem.io.atomic.write_failure)."""
     encoding = {name: {"zlib": True, "complevel": 4} for name in ds.data_vars if ds[name].dtype.kind in "fiu"}
-    with atomic_path(path, ".nc") as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+    try:
+        with atomic_path(path, ".nc") as tmp:
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+    except (OSError, RuntimeError) as exc:       # netCDF4 raises RuntimeError for HDF5 write errors
+        raise write_failure(exc, path, ds.nbytes) from None

@@ -2,7 +2,7 @@
 import numpy as np
 import xarray as xr
 
-from .atomic import atomic_path
+from .atomic import atomic_path, write_failure
 
 COLUMNS = {
     # name: (units, long_name)
@@ -58,10 +58,11 @@ class SeriesRecorder:
         return ds
 
     def write(self, path, scene_toml=""):
-        """Write series.nc atomically (temporary file, then rename)."""
+        """Write series.nc atomically (temporary file, then rename); a failure raises OSError naming
+        ``path`` (ENOSPC when the disk is full, whatever netCDF4 said: wetdem.io.atomic.write_failure)."""
         ds = self.dataset(scene_toml)
         try:
             with atomic_path(path, ".nc") as tmp:
                 ds.to_netcdf(tmp, engine="netcdf4")
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror or str(exc), path) from None
+        except (OSError, RuntimeError) as exc:       # netCDF4 raises RuntimeError for HDF5 write errors
+            raise write_failure(exc, path, ds.nbytes) from None

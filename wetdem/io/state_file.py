@@ -9,7 +9,7 @@ static friction.
 import numpy as np
 
 from ..state import NO_IMAGE, inverse_image
-from .atomic import atomic_path
+from .atomic import atomic_path, write_failure
 
 
 def state_arrays(sim):
@@ -39,7 +39,7 @@ def write_npz(path, arrays):
             with open(tmp, "wb") as fh:
                 np.savez(fh, **arrays)
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror or str(exc), path) from None
+        raise write_failure(exc, path, sum(np.asarray(a).nbytes for a in arrays.values())) from None
 
 
 def save_state(path, sim):

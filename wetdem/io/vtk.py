@@ -14,7 +14,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .atomic import atomic_path
+from .atomic import TMP_PREFIX, atomic_path
 
 NO_IMAGE = 13
 
@@ -93,6 +93,12 @@ def write_pvd(path, entries):
     with atomic_path(path, ".pvd") as tmp:
         with open(tmp, "w") as fh:
             fh.write("\n".join(lines))
+
+
+def is_output(name):
+    """Whether a file name in a VTK folder is one VtkWriter makes (snapshots, the collection, a temporary file)."""
+    return name == "particles.pvd" or (name.startswith("particles_") and name.endswith(".vtp")) \
+        or name.startswith(TMP_PREFIX)
 
 
 class VtkWriter:
