@@ -110,11 +110,12 @@ def test_a_second_run_while_the_first_writes_is_refused(tmp_path):
         time.sleep(0.01)
     rc, _, err = run_cli(["run", scene, "--out", str(out), "--quiet", "--overwrite"])
     running = first.poll() is None
+    assert not (out / "error.txt").exists()          # the refused run wrote nothing there
     first.send_signal(signal.SIGTERM)               # the first run stops cleanly (it would go on to its end)
     assert first.wait(timeout=60) in (0, 128 + signal.SIGTERM), first.stderr.read()
     assert running and rc == 2, err
     assert err == f"wetdem: error: --out: {out} is in use by another wetdem run (pid {first.pid})\n"
-    assert not (out / ".wetdem.lock").exists() and not (out / "error.txt").exists()
+    assert not (out / ".wetdem.lock").exists()
 
 
 # ---- 3. temporary files ------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 
+from . import interrupt
 from .errors import SceneError, SimulationError
 
 
@@ -20,12 +21,8 @@ def _parse_sets(items):
 
 
 def cmd_run(args):
-    from .interrupt import Interrupted, check
-    from .runner import before_the_run, resume, run_scene
-    try:
-        check()       # a signal while Python started (wetdem.interrupt.early) stops the run here
-    except Interrupted as exc:
-        raise before_the_run(exc, args.resume is not None, args.resume or args.out) from None
+    from .runner import resume, run_scene
+    interrupt.check()     # a signal while Python started (wetdem.interrupt.early) stops the run here
     if args.resume is not None:
         given = [name for name, v in (("SCENE", args.scene), ("--out", args.out), ("--set", args.set),
                                       ("--duration", args.duration), ("--overwrite", args.overwrite)) if v]
@@ -117,10 +114,16 @@ def _resume_hint(args):
     return resume_hint(args.resume or args.out) if getattr(args, "func", None) is cmd_run else "start again"
 
 
+def _before_the_run(args, signum):
+    if getattr(args, "func", None) is not cmd_run:
+        return f"stopped by {interrupt.signal_name(signum)}"
+    from .runner import before_the_run
+    return before_the_run(signum, args.resume is not None, args.resume or args.out)
+
+
 def _fail(args, exc):
     """Report an exception that ended a command in one line; its exit status."""
     from .errors import OutFolderError
-    from .interrupt import Interrupted, signal_name
     if isinstance(exc, SceneError):
         _report(args, f"wetdem: error: {exc}", into_folder=not isinstance(exc, OutFolderError))
         return 2
@@ -132,8 +135,8 @@ def _fail(args, exc):
         _report(args, f"wetdem: error: cannot write{where}: {exc.strerror or exc} (earlier complete files are "
                 f"kept; {_resume_hint(args)})")
         return 4
-    if isinstance(exc, Interrupted):           # wetdem.runner says what was checkpointed
-        _report(args, f"wetdem: {exc.message or f'stopped by {signal_name(exc.signum)}; {_resume_hint(args)}'}")
+    if isinstance(exc, interrupt.Interrupted):     # in the timed run, wetdem.runner says what it checkpointed
+        _report(args, f"wetdem: {exc.message or _before_the_run(args, exc.signum)}")
         return 128 + exc.signum
     if isinstance(exc, KeyboardInterrupt):
         _report(args, f"wetdem: interrupted ({_resume_hint(args)})")
@@ -149,7 +152,6 @@ def _fail(args, exc):
 def _call(args):
     """Run the command; every failure becomes one line and an exit status. Once a failure is being
     reported, a signal no longer breaks in (wetdem.interrupt.stopping)."""
-    from . import interrupt
     try:
         try:
             return args.func(args)
@@ -164,7 +166,6 @@ def _call(args):
 def main(argv=None):
     """``wetdem`` on ``argv``; ``wetdem run`` stops at a safe point on SIGINT, SIGTERM and SIGHUP
     (wetdem.interrupt; the previous handlers are back when it returns)."""
-    from . import interrupt
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.func is not cmd_run:

@@ -4,9 +4,9 @@
 afterwards) makes each of these signals raise :class:`Interrupted` at once, except inside a
 ``deferred()`` section (every file write, and the whole of ``Simulation.run``), where the signal is only
 recorded. The record is acted on at the end of the outermost deferred section or at an explicit safe
-point, ``check()`` (the top of each iteration of Simulation.run's loop). Once Interrupted has been raised
-the process is stopping: later signals are recorded and never raised, so the clean-up (a checkpoint, the
-one-line message) cannot itself be interrupted. Without ``installed()`` nothing changes: library use of
+point, ``check()`` (the top of each iteration of Simulation.run's loop). Whoever catches Interrupted (or
+another error that ends the run) calls ``stopping()``: later signals are then recorded and never raised,
+so the clean-up (a checkpoint, the one-line message) cannot itself be interrupted. Without ``installed()`` nothing changes: library use of
 Simulation keeps Python's default behaviour (KeyboardInterrupt at any moment on Ctrl-C).
 
 Python takes about a second to import numpy, numba and wetdem before ``wetdem run`` begins; ``early()``
@@ -46,19 +46,11 @@ def _depth():
     return getattr(_local, "depth", 0)
 
 
-def _raise(signum):
-    _state["pending"] = None
-    _state["stopping"] = True
-    raise Interrupted(signum)
-
-
 def _handler(signum, frame):
-    """Raise Interrupted now, or record the signal inside a deferred section or once stopping."""
-    if _depth() > 0 or _state["stopping"]:
-        if _state["pending"] is None:
-            _state["pending"] = signum
-        return
-    _raise(signum)
+    """Record the signal; raise Interrupted now unless inside a deferred section or once stopping."""
+    _record(signum, frame)
+    if _depth() == 0 and not _state["stopping"]:
+        raise Interrupted(_state["pending"])
 
 
 def _record(signum, frame):
@@ -84,14 +76,16 @@ def early():
 
 
 def check():
-    """A safe point: raise Interrupted for a signal recorded in a deferred section (not once stopping)."""
-    signum = _state["pending"]
-    if signum is not None and not _state["stopping"]:
-        _raise(signum)
+    """A safe point: raise Interrupted for a recorded signal (not once stopping). The record stays until
+    ``stopping()``, so an Interrupted that something swallowed (an exception in a finalizer is only
+    printed) is raised again at the next safe point."""
+    if _state["pending"] is not None and not _state["stopping"]:
+        raise Interrupted(_state["pending"])
 
 
 def stopping():
-    """The process is ending (an error is being reported): from now on signals are only recorded."""
+    """The run is stopping (whoever caught Interrupted or another error and now writes what is kept and
+    reports it): from now on signals are only recorded."""
     _state["stopping"] = True
 
 

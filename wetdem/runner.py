@@ -37,7 +37,7 @@ import tempfile
 import numpy as np
 
 from .errors import OutFolderError, SceneError, SimulationError
-from .interrupt import Interrupted, signal_name
+from .interrupt import Interrupted, signal_name, stopping
 
 ERROR_FILE = "error.txt"
 LOCK_FILE = ".wetdem.lock"
@@ -328,13 +328,14 @@ def _checkpoint_steps(scene, sim, run_steps):
     return max(1, int(round(value / sim.dt)))
 
 
-def before_the_run(exc, resumed, out):
-    """The Interrupted to raise for a signal before the timed run began (nothing new was checkpointed)."""
-    head = f"stopped by {signal_name(exc.signum)} before the "
+def before_the_run(signum, resumed, out):
+    """What to say about a signal that stopped ``wetdem run`` before its timed run began (every signal in
+    the timed run is reported by _stopped): nothing new was checkpointed."""
+    head = f"stopped by {signal_name(signum)} before the "
     if resumed:
-        return Interrupted(exc.signum, head + f"resumed run began; the checkpoint is unchanged: {resume_hint(out)}")
-    return Interrupted(exc.signum, head + "timed run began (the scene was being built and settled); no checkpoint "
-                       "exists yet: start the run again (the same wetdem run command)")
+        return head + f"resumed run began; the checkpoint is unchanged: {resume_hint(out)}"
+    return head + ("timed run began (the scene was being built and settled); no checkpoint exists yet: start "
+                   "the run again (the same wetdem run command)")
 
 
 def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=False, overwrite=False):
@@ -354,10 +355,7 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         if os.path.isdir(out):
             lock.acquire()
             refuse_earlier_run(out, overwrite)
-        try:
-            sim, recorders, meta = _build(scene, out, duration, threads, overwrite, lock)
-        except Interrupted as exc:
-            raise before_the_run(exc, False, out) from None
+        sim, recorders, meta = _build(scene, out, duration, threads, overwrite, lock)
         return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=False)
     finally:
         lock.release()
@@ -407,10 +405,7 @@ def resume(out, threads=None, quiet=False):
     lock = FolderLock(out, "--resume")
     lock.acquire()
     try:
-        try:
-            built = _rebuild(out, threads)
-        except Interrupted as exc:
-            raise before_the_run(exc, True, out) from None
+        built = _rebuild(out, threads)
         if built is None:
             return 0
         sim, scene, recorders, meta = built
@@ -504,6 +499,7 @@ def _stopped(signum, sim, out, recorders, meta, complete):
     """After a signal in the timed run: a checkpoint of the step reached (every observer has seen it; only
     when it passes the guard's checks) and series.nc so far; the Interrupted with the one-line message."""
     from .io.checkpoint import save_checkpoint
+    stopping()
     head = f"stopped by {signal_name(signum)} at t = {sim.time:.6g} s"
     if complete:
         return Interrupted(signum, f"{head}, after the run had completed; its outputs in {out}/ are complete")
@@ -544,7 +540,7 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
             _write_end(sim, scene, out, recorders, meta)
             complete = True
     except SimulationError as exc:
-        interrupt.stopping()
+        stopping()
         series.write(os.path.join(out, "series.nc"), toml)    # the rows up to the failure, for a look
         raise SimulationError(f"{exc}; {stop_report(sim, out, checkpointer, resumed_time)}") from None
     except Interrupted as exc:
