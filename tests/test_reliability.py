@@ -120,7 +120,7 @@ def _check_readable(folder):
     if os.path.exists(ck):
         load_checkpoint(ck)
     for name in os.listdir(folder):
-        if name.endswith(".nc") and not name.startswith(".tmp-"):
+        if name.endswith(".nc") and not name.startswith(TMP_PREFIX):
             with xr.open_dataset(os.path.join(folder, name)) as ds:
                 ds.load()
 

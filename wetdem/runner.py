@@ -16,8 +16,8 @@ Order of work (docs/reliability.md):
    recorders first, then series.nc and fields.nc, then the final checkpoint marked complete (a resume
    of a folder whose outputs failed just writes them). Every file goes through a temporary file and a
    rename.
-On any error the one-line message also goes to DIR/error.txt when DIR exists and is this run's (removed
-again by the next good run); bad input leaves no new folder. A run stopped by a check (SimulationError,
+On any error the one-line message also goes to DIR/error.txt when DIR exists (not when DIR was refused
+as another run's; removed again by the next good run); bad input leaves no new folder. A run stopped by a check (SimulationError,
 exit status 3) keeps series.nc up to the stop and the last checkpoint, which passed every check; the
 message names it, its time and the likely causes. A run stopped by SIGINT, SIGTERM or SIGHUP
 (wetdem.interrupt) checkpoints the step it reached and exits with 128 + the signal number.
