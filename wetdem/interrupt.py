@@ -6,10 +6,11 @@ afterwards) makes each of these signals raise :class:`Interrupted` at once, exce
 recorded. The record is acted on at the end of the outermost deferred section or at an explicit safe
 point, ``check()`` (the top of each iteration of Simulation.run's loop). Whoever catches Interrupted (or
 another error that ends the run) calls ``stopping()``: later signals are then recorded and never raised,
-so the clean-up (a checkpoint, the one-line message) cannot itself be interrupted. Without ``installed()`` nothing changes: library use of
-Simulation keeps Python's default behaviour (KeyboardInterrupt at any moment on Ctrl-C).
+so the clean-up (a checkpoint, the one-line message) cannot itself be interrupted. Without
+``installed()`` nothing changes: library use of Simulation keeps Python's default behaviour
+(KeyboardInterrupt at any moment on Ctrl-C).
 
-Python takes about a second to import numpy, numba and wetdem before ``wetdem run`` begins; ``early()``
+Python takes half a second or more to import numpy, numba and wetdem before ``wetdem run`` begins; ``early()``
 (at the top of wetdem/__init__.py, and only in a process started as ``wetdem run``) records a signal of
 that moment, and ``wetdem run`` acts on it at its first ``check()``.
 """

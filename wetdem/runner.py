@@ -17,9 +17,9 @@ Order of work (docs/reliability.md):
    of a folder whose outputs failed just writes them). Every file goes through a temporary file and a
    rename.
 On any error the one-line message also goes to DIR/error.txt when DIR exists (not when DIR was refused
-as another run's; removed again by the next good run); bad input leaves no new folder. A run stopped by a check (SimulationError,
-exit status 3) keeps series.nc up to the stop and the last checkpoint, which passed every check; the
-message names it, its time and the likely causes. A run stopped by SIGINT, SIGTERM or SIGHUP
+as another run's; removed again by the next good run); bad input leaves no new folder. A run stopped by
+a check (SimulationError, exit status 3) keeps series.nc up to the stop and the last checkpoint, which
+passed every check; the message names it, its time and the likely causes. A run stopped by SIGINT, SIGTERM or SIGHUP
 (wetdem.interrupt) checkpoints the step it reached and exits with 128 + the signal number.
 
 ``--resume DIR`` rebuilds the Simulation from the checkpoint (bit for bit, wetdem.io.checkpoint), restores
