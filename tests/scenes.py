@@ -1,4 +1,5 @@
-"""Scene builders and the in-process command line shared by the tests (no pytest fixtures)."""
+"""Scene builders and the in-process command line shared by the tests (no pytest fixtures; import with
+``from scenes import ...``)."""
 import io
 from contextlib import redirect_stderr, redirect_stdout
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..state import NO_IMAGE, inverse_image
-from .atomic import atomic_path
+from .atomic import atomic_path, write_failure
 
 # the arrays of a saved state: shape (n: particles, m: pairs, None: any length), dtype kinds, required
 ARRAYS = {
@@ -133,7 +133,7 @@ def write_npz(path, arrays):
             with open(tmp, "wb") as fh:
                 np.savez(fh, **arrays)
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror or str(exc), path) from None
+        raise write_failure(exc, path, sum(np.asarray(a).nbytes for a in arrays.values())) from None
 
 
 def save_state(path, sim):
