@@ -341,7 +341,7 @@ def _bad_values(spec):
     elif kind in ("str", "path"):
         out = [1, True, [1]]
     elif kind == "choice":
-        out = ["no-such-choice", 1, [spec.choices[0]]]
+        out = ["no-such-choice", 1, [next(iter(spec.choices))]]
     elif kind == "vec3":
         out = [[1.0, 2.0], "x", [1.0, "a", 2.0], [float("nan"), 0.0, 0.0], 1.0]
     elif kind == "bools3":

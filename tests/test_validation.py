@@ -272,7 +272,7 @@ def test_memory_beyond_the_machine_is_refused(tmp_path, monkeypatch):
     scene = _scene_file(tmp_path, small_scene())
     err = _one_line_refusal(["run", scene, "--out", str(tmp_path / "a"), "--quiet", "--set", "fields.bin_size=1e-9"],
                             "fields.bin_size", "bytes", "PiB")
-    assert os.listdir(tmp_path / "a") == ["error.txt"], err
+    assert not (tmp_path / "a").exists(), err          # refused before the run made its folder
     data = small_scene()
     data["particles"] = {"count": 10 ** 10, "radius_min": 1e-3, "radius_max": 1.2e-3}
     _refused(data, "particles.count", "10000000000 particles would take", "available")

@@ -268,3 +268,17 @@ def get_dialect(name):
     except (KeyError, TypeError):
         raise ValueError(f"unknown dialect {name!r}; valid: "
                          + ", ".join(repr(k) for k in DIALECTS)) from None
+
+
+def resolved_switches(liquid_table):
+    """The scene's [liquid] table with every "auto" switch replaced by its dialect's choice, and the dialect:
+    (table, Dialect)."""
+    dialect = get_dialect(liquid_table["dialect"])
+    out = dict(liquid_table)
+    auto = {"rupture": dialect.rupture_criterion, "formation": dialect.formation_rule,
+            "formation_order": dialect.formation_order, "rupture_rule": dialect.rupture_rule,
+            "bridge_fraction": dialect.rupture_bridge_fraction}
+    for key, value in auto.items():
+        if out[key] == "auto":
+            out[key] = value
+    return out, dialect

@@ -111,10 +111,20 @@ def installed():
         yield
         return
     previous = {signum: signal.signal(signum, _handler) for signum in SIGNALS}
+    previous_hook = sys.unraisablehook
     _state.update(installed=True, stopping=False)      # a signal early() recorded stays pending
+
+    def unraisable(info):
+        """An Interrupted raised where Python cannot pass it on (a callback of numba's compiler) is not
+        printed: the signal stays recorded, and the next check() raises it again."""
+        if not isinstance(info.exc_value, Interrupted):
+            previous_hook(info)
+
+    sys.unraisablehook = unraisable
     try:
         yield
     finally:
+        sys.unraisablehook = previous_hook
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         _state.update(installed=False, pending=None, stopping=False)

@@ -35,9 +35,8 @@ from numba import njit, types
 from numba.extending import overload
 
 from . import capillary_laws
-from .dialects import get_dialect
+from .dialects import resolved_switches
 from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
-from .errors import SceneError
 
 Liquid = namedtuple("Liquid", [
     "film",          # (N,) m^3, film volume on each particle (stored order)
@@ -86,19 +85,6 @@ FORM, BREAK = 1, 2
 # per-chunk event list length: one pair in EVENT_LIST_FRACTION particles per step (at least EVENT_LIST_MIN);
 # a step that flags more is handled by a scan of the whole list
 EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
-
-
-def resolved_switches(liquid_table):
-    """The scene's liquid switches with every "auto" replaced by the dialect's choice."""
-    dialect = get_dialect(liquid_table["dialect"])
-    out = dict(liquid_table)
-    auto = {"rupture": dialect.rupture_criterion, "formation": dialect.formation_rule,
-            "formation_order": dialect.formation_order, "rupture_rule": dialect.rupture_rule,
-            "bridge_fraction": dialect.rupture_bridge_fraction}
-    for key, value in auto.items():
-        if out[key] == "auto":
-            out[key] = value
-    return out, dialect
 
 
 def make_liquid(scene, radii, n_chunks, n_walls):
@@ -163,46 +149,6 @@ def largest_rupture_distance(scene, radii):
     theta = math.radians(table["contact_angle_deg"])
     # the smallest effective radius gives the largest willett-15 distance (wall with R = r included)
     return float(capillary_laws.rupture_gap(capillary_laws.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
-
-
-def keys_without_effect(mode):
-    """The [liquid] keys that do nothing with ``liquid.mode = mode`` (their SCHEMA ``modes`` leave it out)."""
-    from .scene import SCHEMA
-    return [name for name, spec in SCHEMA.keys["liquid"].keys.items() if spec.modes and mode not in spec.modes]
-
-
-def check_mode_keys(table):
-    """SceneError for a [liquid] key given a value other than its default when the chosen mode ignores it
-    (a resolved scene, written back with every default, passes)."""
-    from .scene import SCHEMA
-    mode = table["mode"]
-    for name in keys_without_effect(mode):
-        spec = SCHEMA.keys["liquid"].keys[name]
-        if table[name] != spec.default:
-            where = " or ".join(f"'{m}'" for m in spec.modes)
-            raise SceneError(f"liquid.{name}", f"has no effect with liquid.mode = '{mode}' (it acts with "
-                             f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
-
-
-def check_liquid_table(scene):
-    """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key): no key the mode
-    ignores, the volumes each mode needs."""
-    table = scene["liquid"]
-    mode = table["mode"]
-    check_mode_keys(table)
-    if mode == "none":
-        return
-    if mode == "fixed" and not table["bridge_volume"]:
-        raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
-    if mode == "migration":
-        if table["film_volume"] is not None and table["water_content"] is not None:
-            raise SceneError("liquid.water_content", "give either film_volume or water_content, not both")
-        if table["film_volume"] is None and table["water_content"] is None:
-            raise SceneError("liquid.film_volume", "migration mode needs film_volume [m^3] or water_content [1]")
-        sw, dialect = resolved_switches(table)
-        if not dialect.max_bridge_volume_factor and not table["max_bridge_volume"]:
-            raise SceneError("liquid.max_bridge_volume", "must be > 0 [m^3] in migration mode",
-                             table["max_bridge_volume"])
 
 
 @njit(cache=True)

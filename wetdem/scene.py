@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .capillary_laws import MODEL_IDS, RUPTURE_IDS
-from .dialects import DIALECTS
+from .dialects import DIALECTS, resolved_switches
 from .errors import SceneError
 from .geometry.walls import WALL_KINDS
 from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
@@ -615,9 +615,42 @@ def _check_consistency(d, base_dir):
         _check_positions(d)
 
 
-def _check_liquid(d):
-    from .liquid import check_liquid_table
-    check_liquid_table(d)
+def keys_without_effect(mode):
+    """The [liquid] keys that do nothing with ``liquid.mode = mode`` (their SCHEMA ``modes`` leave it out)."""
+    return [name for name, spec in SCHEMA.keys["liquid"].keys.items() if spec.modes and mode not in spec.modes]
+
+
+def check_mode_keys(table):
+    """SceneError for a [liquid] key given a value other than its default when the chosen mode ignores it
+    (a resolved scene, written back with every default, passes)."""
+    mode = table["mode"]
+    for name in keys_without_effect(mode):
+        spec = SCHEMA.keys["liquid"].keys[name]
+        if table[name] != spec.default:
+            where = " or ".join(f"'{m}'" for m in spec.modes)
+            raise SceneError(f"liquid.{name}", f"has no effect with liquid.mode = '{mode}' (it acts with "
+                             f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
+
+
+def check_liquid_table(scene):
+    """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key): no key the mode
+    ignores, the volumes each mode needs."""
+    table = scene["liquid"]
+    mode = table["mode"]
+    check_mode_keys(table)
+    if mode == "none":
+        return
+    if mode == "fixed" and not table["bridge_volume"]:
+        raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
+    if mode == "migration":
+        if table["film_volume"] is not None and table["water_content"] is not None:
+            raise SceneError("liquid.water_content", "give either film_volume or water_content, not both")
+        if table["film_volume"] is None and table["water_content"] is None:
+            raise SceneError("liquid.film_volume", "migration mode needs film_volume [m^3] or water_content [1]")
+        sw, dialect = resolved_switches(table)
+        if not dialect.max_bridge_volume_factor and not table["max_bridge_volume"]:
+            raise SceneError("liquid.max_bridge_volume", "must be > 0 [m^3] in migration mode",
+                             table["max_bridge_volume"])
 
 
 def read_toml(path, key):
@@ -656,7 +689,7 @@ def load_scene(source, overrides=None):
         _apply_override(data, dotted, value)
     resolved = _resolve_table("", SCHEMA, data)
     _check_consistency(resolved, base_dir)
-    _check_liquid(resolved)
+    check_liquid_table(resolved)
     from .fields import check_fields_table
     check_fields_table(resolved)
     return Scene(resolved, name, base_dir, overrides)

@@ -9,8 +9,7 @@ import os
 
 from ..dialects import DIALECTS
 from ..errors import SceneError
-from ..liquid import keys_without_effect
-from ..scene import SCHEMA, read_toml
+from ..scene import SCHEMA, keys_without_effect, read_toml
 
 # ---- the study file -----------------------------------------------------------------------------------
 STUDY_KEYS = {
