@@ -23,7 +23,7 @@ import wetdem
 from wetdem import cli
 from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
 from wetdem.scene import SCHEMA, Table, TableList
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.path.join(ROOT, "models")

@@ -14,7 +14,7 @@ from wetdem import cli, engine
 from wetdem.errors import SimulationError
 from wetdem.guard import Guard, energy_scale, mechanical_energy
 from wetdem.io.checkpoint import load_checkpoint
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 
 R = 1.1e-3
 

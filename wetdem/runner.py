@@ -210,7 +210,9 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         fields = FieldRecorder(sim, duration)
     check_space(out, _need_bytes(sim, fields))
     _clear_error(out)
-    toml = scene.to_toml()
+    toml = scene.to_toml(relative_to=out)      # particles.start relative to DIR: the folder may move
+    if fields is not None:
+        fields.scene_toml = toml
     write_text(os.path.join(out, "scene.toml"), toml)
     if scene["particles"]["settle"]:
         save_state(os.path.join(out, "settled.npz"), sim)
@@ -248,10 +250,10 @@ def resume(out, threads=None, quiet=False):
         return 0
     toml = meta["scene"]
     data = tomllib.loads(toml)
-    start = data.get("particles", {}).get("start")
+    start = data.get("particles", {}).get("start")      # relative to DIR (or absolute)
     if start is not None and not os.path.isfile(os.path.join(out, start)):
         data["particles"]["start"] = os.path.abspath(path)   # the checkpoint supersedes the start state
-    scene = load_scene(data)
+    scene = load_scene(data, base_dir=out)
     prepare_out(out)
     recorders = load_recorders(ckpt)
     if recorders is None:

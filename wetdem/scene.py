@@ -389,10 +389,38 @@ class Scene:
         """The list of species tables ([[species]] if given, else the single [material])."""
         return self.data["species"] or [self.data["material"]]
 
-    def to_toml(self):
-        """The resolved scene as TOML text (written next to every run's outputs)."""
-        from .tomlwrite import dumps
-        return dumps(self.data)
+    def to_toml(self, relative_to=None):
+        """The resolved scene as TOML text (written next to every run's outputs). With ``relative_to`` (a
+        folder), particles.start is written relative to that folder where it can be (same drive), so a
+        run folder moved together with its start file stays valid."""
+        data = self.data
+        start = data["particles"]["start"]
+        if relative_to is not None and start is not None:
+            path = os.path.abspath(os.path.join(self.base_dir, start))
+            try:
+                start = os.path.relpath(path, os.path.abspath(relative_to))
+            except ValueError:          # another drive: only the absolute path names it
+                start = path
+            data = dict(data, particles=dict(data["particles"], start=start))
+        return dumps(data)
+
+
+def _plain(v):
+    """``v`` without the keys whose value is None (they mean 'not given'), numpy scalars as Python ones."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items() if x is not None}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def dumps(data):
+    """TOML text for a nested dict (tomli_w); keys whose value is None are left out (they mean 'not
+    given'), so ``tomllib.loads(dumps(d))`` gives ``d`` back without them."""
+    import tomli_w
+    return tomli_w.dumps(_plain(data))
 
 
 def _check_consistency(d, base_dir):
@@ -499,16 +527,20 @@ def read_toml(path, key):
         raise SceneError(key, f"is not valid TOML: {exc}", path) from None
 
 
-def load_scene(source, overrides=None):
-    """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys."""
+def load_scene(source, overrides=None, base_dir=None):
+    """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys.
+    Relative paths in the scene (particles.start) are relative to the scene file's folder; for a dict,
+    to ``base_dir`` (default: the current folder; a Scene passed again keeps its own)."""
     if isinstance(source, Scene):
-        source = source.data
+        base_dir = source.base_dir if base_dir is None else base_dir
+        source = _plain(source.data)          # None: not given
     if isinstance(source, (str, os.PathLike)):
         path = os.fspath(source)
         data = read_toml(path, "scene")
         base_dir, name = os.path.dirname(os.path.abspath(path)), path
     elif isinstance(source, dict):
-        data, base_dir, name = copy.deepcopy(source), ".", None
+        data, name = copy.deepcopy(source), None
+        base_dir = "." if base_dir is None else os.fspath(base_dir)
     else:
         raise SceneError("scene", "must be a TOML path or a dict", type(source).__name__)
     overrides = dict(overrides or {})

@@ -40,7 +40,7 @@ from wetdem.errors import SceneError, SimulationError
 from wetdem.guard import Guard, max_overlap_ratio
 from wetdem.io.series import SeriesRecorder
 from wetdem.io.state_file import load_state, save_state, write_npz
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "stress.jsonl")

@@ -48,7 +48,7 @@ def write_text(path, text):
     """Write a text file atomically (OSError names ``path`` on failure)."""
     try:
         with atomic_path(path, ".txt") as tmp:
-            with open(tmp, "w") as fh:
+            with open(tmp, "w", encoding="utf-8") as fh:
                 fh.write(text)
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror or str(exc), path) from None
