@@ -65,7 +65,7 @@ def build_parser():
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
     run.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scene's)")
     run.add_argument("--threads", type=int, default=None, help="numba threads (default: the scene's)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true", help="no progress output (phases, bars) on stderr")
     run.set_defaults(func=cmd_run)
     ins = sub.add_parser("inspect", help="summarise a wetdem netCDF file")
     ins.add_argument("file")

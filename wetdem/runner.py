@@ -196,7 +196,7 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         raise SceneError("--threads", "must be >= 0", threads)
     prepare_out(out, BYTES_PER_PARTICLE * _estimate_particles(scene))
     try:
-        sim = Simulation(scene, threads=threads)
+        sim = Simulation(scene, threads=threads, progress=False if quiet else None)
     except SimulationError as exc:
         raise SimulationError(f"{exc} (while the scene was built and settled, before the first checkpoint; "
                               "likely causes: particles placed overlapping, or contacts too stiff for "
@@ -258,7 +258,8 @@ def resume(out, threads=None, quiet=False):
     recorders = load_recorders(ckpt)
     if recorders is None:
         raise SceneError("--resume", "the checkpoint holds no recorder state", path)
-    sim = Simulation(scene, threads=meta["threads"] if threads is None else threads, restart=ckpt)
+    sim = Simulation(scene, threads=meta["threads"] if threads is None else threads, restart=ckpt,
+                     progress=False if quiet else None)
     check_space(out, _need_bytes(sim, recorders.get("fields")))
     _clear_error(out)
     if not os.path.isfile(os.path.join(out, "scene.toml")):

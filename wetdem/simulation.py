@@ -154,14 +154,35 @@ def _initial_particles(scene, species_index, state=None):
     return pos, radii, vel, omega, spc, carrier, history
 
 
+def _build_phase(scene, restart):
+    """The name and the detail of the phase that makes the particles."""
+    parts, geo = scene["particles"], scene["geometry"]
+    if restart is not None:
+        return "restoring", "the checkpoint"
+    if parts["start"] is not None:
+        return "loading", f"the start state {parts['start']}"
+    if parts["positions"] is not None:
+        return "building", f"{len(parts['positions'])} particles"
+    where = "the split-bottom cell" if geo["kind"] == "split-bottom" else "the region"
+    return "filling", f"{parts['count']} particles into {where}"
+
+
+def _settle_progress(sim, max_time, threshold, n_moving):
+    from .progress import SettleProgress
+    return SettleProgress(sim._reporter(), max_time, threshold, n_moving, sim.time)
+
+
 class Simulation:
     """A DEM run of one scene. ``sim.run(duration)`` advances it; ``sim.particles`` shows the state.
     ``restart``: a checkpoint (path or ``wetdem.io.checkpoint.load_checkpoint``) of a run of this scene,
-    which the new simulation continues bit for bit (no generation, no settling)."""
+    which the new simulation continues bit for bit (no generation, no settling). ``progress``: report the
+    phases (filling, compiling kernels, settling, running) on stderr; default simulation.progress."""
 
-    def __init__(self, scene, threads=None, restart=None):
+    def __init__(self, scene, threads=None, restart=None, progress=None):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         sim_t = self.scene["simulation"]
+        self.progress = bool(sim_t["progress"] if progress is None else progress)
+        report = self._reporter()
         threads = threads if threads is not None else sim_t["threads"]
         if restart is not None and not isinstance(restart, dict):   # a checkpoint file's path
             from .io.checkpoint import load_checkpoint
@@ -170,7 +191,8 @@ class Simulation:
         self.species_names = [s["name"] for s in self.scene.species]
         species_index = {name: k for k, name in enumerate(self.species_names)}
         self.tables = pair_tables(self.scene.species)
-        pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index, restart)
+        with report.step(*_build_phase(self.scene, restart)):
+            pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index, restart)
         density = np.array([s["density"] for s in self.scene.species])[spc]
         mass = density * 4.0 / 3.0 * math.pi * radii ** 3
         free = carrier < 0
@@ -236,6 +258,7 @@ class Simulation:
         self._warn_validity(radii)
         self.step_count = 0
         self.start_time = 0.0
+        self._compile_kernels(report)
         if restart is not None:   # a checkpoint (wetdem.io.checkpoint): every engine array as it was saved
             from .io.checkpoint import restore_checkpoint
             restore_checkpoint(self, restart)
@@ -252,6 +275,28 @@ class Simulation:
             self.settle()
 
     # ---- set-up helpers -------------------------------------------------------------------------
+    def _reporter(self, progress=None):
+        from .progress import Reporter
+        return Reporter(self.progress if progress is None else progress)
+
+    def _compile_kernels(self, report):
+        """Compile the step and the set-up kernel for this scene's argument types (or load them from
+        numba's cache) as a phase of its own, before any work is timed; nothing when this process has
+        them already."""
+        run_args = (1, False, self.P, self.F, self.NL, self.NS, self.grid, self.scratch, self.tables, self.params,
+                    self.counters, self.max_disp2, self.walls, self.periodic, self.shift, self.rot, self.liquid)
+        prime_args = (self.P, self.F, self.NL, self.NS, self.grid, self.scratch, self.tables, self.params,
+                      self.counters, self.walls, self.periodic, self.shift, self.rot, self.liquid, True)
+        todo = []
+        for kernel, args in ((engine.prime, prime_args), (engine.run_chunk, run_args)):
+            sig = tuple(numba.typeof(a) for a in args)
+            if sig not in kernel.overloads:
+                todo.append((kernel, sig))
+        if todo:
+            with report.step("compiling kernels (first run only; cached afterwards)"):
+                for kernel, sig in todo:
+                    kernel.compile(sig)
+
     def _friction_on(self):
         choice = self.scene["contact"]["tangential"]
         if choice == "none":
@@ -390,8 +435,9 @@ class Simulation:
         from .progress import Progress
         duration = self.scene["simulation"]["duration"] if duration is None else duration
         total_steps = int(round(duration / self.dt))
-        show = self.scene["simulation"]["progress"] if progress is None else progress
-        bar = Progress(total_steps, self.dt, len(self.particles), enabled=show)
+        show = self.progress if progress is None else progress
+        bar = Progress(total_steps, self.dt, len(self.particles), enabled=show,
+                       name="shearing" if self.cell_angular_velocity else "running")
         out_every = max(1, int(round(self.scene["simulation"]["output_interval"] / self.dt)))
         chunk, done = min(out_every, 50), 0
         every = [max(1, int(getattr(obs, "interval_steps", 0) or out_every)) for obs in observers]
@@ -440,10 +486,13 @@ class Simulation:
             threshold = 1e-6 * m * g * 2.0 * np.mean(self.P.radius[moving])
         t_end = self.time + parts["settle_max_time"]
         check = max(1, int(round(1e-3 / self.dt)))
+        bar = _settle_progress(self, parts["settle_max_time"], threshold, moving.sum())
         while self.time < t_end:
             self.advance(check)
+            bar.update_from(self)
             if self.kinetic_energy() / max(1, moving.sum()) < threshold and self.time > 20 * self.contact_time:
                 break
+        bar.close()
         self.settled_kinetic_energy = self.kinetic_energy()
         self.step_count_settled = self.step_count
 
