@@ -1,5 +1,11 @@
 """wetdem: discrete element method for weakly wetted granular materials."""
-from .threads import prefer_openmp
+import os as _os
+
+from . import jitcache as _jitcache
+
+_jitcache.register(_os.path.dirname(_os.path.abspath(__file__)))   # before any @njit(cache=True) module
+
+from .threads import prefer_openmp  # noqa: E402
 
 prefer_openmp()   # before any parallel region runs
 
