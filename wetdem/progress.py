@@ -217,9 +217,10 @@ class SettleProgress(Phase):
 
     def update_from(self, sim):
         """One sample from the simulation: its time and kinetic energy."""
+        if not self.enabled:
+            return
         self.energy = sim.kinetic_energy() / self.n_moving
-        self.update(sim.time - self.sim_t0, f"kinetic energy {self.energy:.3g} J per particle "
-                    f"(settled below {self.threshold:.3g})")
+        self.update(sim.time - self.sim_t0, f"KE/particle {self.energy:.3g} J (target {self.threshold:.3g} J)")
 
     def close(self, summary=""):
         if self.energy is not None and not summary:

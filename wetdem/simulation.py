@@ -437,7 +437,7 @@ class Simulation:
         total_steps = int(round(duration / self.dt))
         show = self.progress if progress is None else progress
         bar = Progress(total_steps, self.dt, len(self.particles), enabled=show,
-                       name="shearing" if self.cell_angular_velocity else "running")
+                       name="shearing" if self.scene["geometry"]["kind"] == "split-bottom" else "running")
         out_every = max(1, int(round(self.scene["simulation"]["output_interval"] / self.dt)))
         chunk, done = min(out_every, 50), 0
         every = [max(1, int(getattr(obs, "interval_steps", 0) or out_every)) for obs in observers]
