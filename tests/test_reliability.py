@@ -22,7 +22,7 @@ import wetdem
 from wetdem.io.atomic import TMP_PREFIX
 from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
 from wetdem.scene import SCHEMA, Table, TableList
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 
 from scenes import run_cli, small_scene
 

@@ -3,6 +3,12 @@ from .interrupt import early
 
 early()           # `wetdem run` only: a signal while the package is imported is acted on when the run begins
 
+import os as _os  # noqa: E402
+
+from . import jitcache as _jitcache  # noqa: E402
+
+_jitcache.register(_os.path.dirname(_os.path.abspath(__file__)))   # before any @njit(cache=True) module
+
 from .threads import prefer_openmp  # noqa: E402
 
 prefer_openmp()   # before any parallel region runs

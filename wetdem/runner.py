@@ -355,20 +355,20 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
         if os.path.isdir(out):
             lock.acquire()
             refuse_earlier_run(out, overwrite)
-        sim, recorders, meta = _build(scene, out, duration, threads, overwrite, lock)
+        sim, recorders, meta = _build(scene, out, duration, threads, overwrite, lock, quiet)
         return _run_to_end(sim, scene, out, recorders, meta, quiet, resumed=False)
     finally:
         lock.release()
 
 
-def _build(scene, out, duration, threads, overwrite, lock):
+def _build(scene, out, duration, threads, overwrite, lock, quiet):
     """The Simulation (generated and settled), then DIR (created, locked, an earlier run removed with
     ``overwrite``, stale files cleared) and the recorders; (sim, recorders, meta)."""
     from .guard import Guard
     from .io.series import SeriesRecorder
     from .simulation import Simulation
     try:
-        sim = Simulation(scene, threads=threads)
+        sim = Simulation(scene, threads=threads, progress=False if quiet else None)
     except SimulationError as exc:
         raise SimulationError(f"{exc} (while the scene was built and settled, before the first checkpoint; "
                               "likely causes: particles placed overlapping, or contacts too stiff for "
@@ -391,12 +391,15 @@ def _build(scene, out, duration, threads, overwrite, lock):
         remove_earlier_run(out)
     check_space(out, _need_bytes(sim, fields))
     _clear_stale(out)
+    toml = scene.to_toml(relative_to=out)      # particles.start relative to DIR: the folder may move
+    if fields is not None:
+        fields.scene_toml = toml
     vtk = None
     if scene["output"]["vtk_interval"] > 0:
         from .io.vtk import VtkWriter
         vtk = VtkWriter(os.path.join(out, VTK_FOLDER), round(scene["output"]["vtk_interval"] / sim.dt))
     meta = dict(run_start_step=int(sim.step_count), run_steps=run_steps, duration=float(duration),
-                settled=bool(scene["particles"]["settle"]), scene=scene.to_toml(),
+                settled=bool(scene["particles"]["settle"]), scene=toml,
                 checkpoint_steps=_checkpoint_steps(scene, sim, run_steps))
     return sim, dict(series=series, fields=fields, vtk=vtk), meta
 
@@ -408,7 +411,7 @@ def resume(out, threads=None, quiet=False):
     lock = FolderLock(out, "--resume")
     lock.acquire()
     try:
-        built = _rebuild(out, threads)
+        built = _rebuild(out, threads, quiet)
         if built is None:
             return 0
         sim, scene, recorders, meta = built
@@ -417,7 +420,7 @@ def resume(out, threads=None, quiet=False):
         lock.release()
 
 
-def _rebuild(out, threads):
+def _rebuild(out, threads, quiet):
     """The Simulation and recorders of the checkpoint in DIR, (sim, scene, recorders, meta); None (after
     saying so) when the run there is complete."""
     import tomllib
@@ -437,15 +440,16 @@ def _rebuild(out, threads):
               "nothing to resume")
         return None
     data = tomllib.loads(meta["scene"])
-    start = data.get("particles", {}).get("start")
+    start = data.get("particles", {}).get("start")      # relative to DIR (or absolute)
     if start is not None and not os.path.isfile(os.path.join(out, start)):
         data["particles"]["start"] = os.path.abspath(path)   # the checkpoint supersedes the start state
-    scene = load_scene(data)
+    scene = load_scene(data, base_dir=out)
     probe_out(out)
     recorders = load_recorders(ckpt)
     if recorders is None:
         raise SceneError("--resume", "the checkpoint holds no recorder state", path)
-    sim = Simulation(scene, threads=meta["threads"] if threads is None else threads, restart=ckpt)
+    sim = Simulation(scene, threads=meta["threads"] if threads is None else threads, restart=ckpt,
+                     progress=False if quiet else None)
     check_space(out, _need_bytes(sim, recorders.get("fields")))
     _clear_stale(out)
     if recorders.get("vtk") is not None:
