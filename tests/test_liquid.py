@@ -58,7 +58,7 @@ def test_stretched_bridge_survives_many_rebuilds():
     v = 3e-11
     sim = wetdem.Simulation(pair_scene({"mode": "migration", "film_volume": v / 2, "max_bridge_volume": 4e-11},
                                        gap=-1e-6, velocities=((-0.15, 0, 0), (0.15, 0, 0)), skin=1e-6))
-    builds0 = sim.counters[1]
+    builds0 = sim.neighbor_builds
     gaps_alive = []
     for _ in range(400):
         sim.advance(1)
@@ -66,7 +66,7 @@ def test_stretched_bridge_survives_many_rebuilds():
         gap = x[1, 0] - x[0, 0] - 2 * R
         if sim.n_bridges():
             gaps_alive.append(gap)
-    assert sim.counters[1] - builds0 > 20
+    assert sim.neighbor_builds - builds0 > 20
     assert max(gaps_alive) > 0.9 * lian(v) and max(gaps_alive) < lian(v)
     assert sim.n_bridges() == 0
     assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-14)

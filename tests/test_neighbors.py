@@ -48,13 +48,13 @@ def test_contacts_match_brute_force_after_many_rebuilds(periodic):
     scene = scene_without_none(random_box_scene(n=400, periodic=periodic, phi=0.25, sort_interval=1))
     sim = wetdem.Simulation(scene)
     sim.particles.velocities = np.random.default_rng(1).normal(0, 0.05, (400, 3))
-    builds = sim.counters[1]
+    builds = sim.neighbor_builds
     for _ in range(10):
         sim.advance(150)
         touching = brute_pairs(sim, 0.0)
         assert as_set(sim.contact_pairs()[0]) == touching
         assert touching <= as_set(sim.neighbor_pairs())
-    assert sim.counters[1] - builds > 10
+    assert sim.neighbor_builds - builds > 10
 
 
 def test_history_survives_rebuilds_and_resorting():
@@ -68,7 +68,7 @@ def test_history_survives_rebuilds_and_resorting():
         sim.advance(3000)
         runs.append(sim)
     a, b = runs
-    assert b.counters[1] > 100 * a.counters[1]
+    assert b.neighbor_builds > 100 * a.neighbor_builds
     assert a.n_contacts() > 100
     np.testing.assert_allclose(b.particles.positions, a.particles.positions, rtol=0, atol=1e-12)
     np.testing.assert_allclose(b.particles.angular_velocities, a.particles.angular_velocities, rtol=1e-6,
@@ -100,7 +100,7 @@ def _run_with_build_chunks(scene, chunks, steps):
            sim.NL.xi[:n_pairs].copy()]
     if sim.wet:
         out += [sim.particles.film_volumes, sim.NL.bridge[:n_pairs].copy(), sim.NL.share[:n_pairs].copy()]
-    return sim.counters[1], out     # BUILDS
+    return sim.neighbor_builds, out
 
 
 @pytest.mark.parametrize("where", ["periodic-wet", "sector-wet"])

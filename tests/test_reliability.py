@@ -79,7 +79,7 @@ def test_restart_gives_identical_bits(case, tmp_path):
     a.advance(m_steps)
     b = wetdem.Simulation(scene, threads=threads, restart=path)
     b.advance(m_steps)
-    assert a.counters[1] > 10            # neighbour rebuilds (and re-sorts) happened on both sides of the cut
+    assert a.neighbor_builds > 10            # neighbour rebuilds (and re-sorts) happened on both sides of the cut
     assert_same_bits(engine_arrays(a), engine_arrays(b))
     assert a.liquid_balance() == b.liquid_balance()
 

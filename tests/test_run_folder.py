@@ -19,7 +19,7 @@ import wetdem
 from wetdem import runner
 from wetdem.io.atomic import TMP_PREFIX
 from wetdem.io.checkpoint import load_checkpoint
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 
 from scenes import run_cli, small_scene
 

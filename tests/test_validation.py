@@ -13,7 +13,7 @@ from wetdem.errors import SceneError, SimulationError
 from wetdem.guard import Guard
 from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
 from wetdem.io.state_file import save_state
-from wetdem.tomlwrite import dumps
+from wetdem.scene import dumps
 from scenes import run_cli, small_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

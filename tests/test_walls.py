@@ -59,12 +59,12 @@ def test_plane_moving_within_itself_drags_but_keeps_the_list():
     scene = one_particle(walls, (0, 0, R - 1e-6), (0, 0, 0), friction=0.5)
     scene["simulation"]["gravity"] = [0, 0, -9.81]
     sim = wetdem.Simulation(scene)
-    builds = sim.counters[1]
+    builds = sim.neighbor_builds
     x0 = sim.particles.positions[0, 0]
     sim.advance(20000)
     assert sim.particles.velocities[0, 0] > 0.01
     moved = sim.particles.positions[0, 0] - x0
     wall_moved = 0.2 * 20000 * sim.dt
     # rebuilds are paid for the particle's own displacement only, not for the wall's slide
-    assert sim.counters[1] - builds <= moved / (0.5 * sim.skin) + 1
+    assert sim.neighbor_builds - builds <= moved / (0.5 * sim.skin) + 1
     assert wall_moved > 2 * moved

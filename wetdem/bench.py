@@ -168,14 +168,14 @@ def measure(n, threads, steps, packing, liquid="none"):
         warnings.simplefilter("ignore")
         sim = Simulation(bench_scene(n, start=packing, liquid=liquid), threads=threads)
     sim.advance(200)
-    builds = sim.counters[1]
+    builds = sim.neighbor_builds
     t0 = time.perf_counter()
     sim.advance(steps)
     elapsed = time.perf_counter() - t0
     return dict(code="wetdem" if liquid == "none" else f"wetdem-{liquid}", n=n, threads=threads, steps=steps,
                 seconds=elapsed, bridges_per_particle=sim.n_bridges() / n,
                 particle_steps_per_s=n * steps / elapsed, us_per_particle_step=elapsed / (n * steps) * 1e6,
-                builds=int(sim.counters[1] - builds), contacts_per_particle=2 * sim.n_contacts() / n,
+                builds=sim.neighbor_builds - builds, contacts_per_particle=2 * sim.n_contacts() / n,
                 bytes_per_particle=_memory_bytes(sim) / n)
 
 

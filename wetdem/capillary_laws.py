@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from . import jitcache
+
 _TWO_PI = 2.0 * math.pi
 
 
@@ -366,6 +368,7 @@ MODEL_IDS = {}
 #: rupture criterion name → kernel id (derived from :data:`RUPTURES`)
 RUPTURE_IDS = {}
 _frozen = []
+_fingerprint = []            # the cached value of tables_fingerprint(), cleared by each registration
 
 
 def lookup(name, table, what):
@@ -439,6 +442,7 @@ def register_law(law):
         raise ValueError(f"capillary law {law.name!r} is already registered")
     LAWS[law.name] = law
     MODEL_IDS[law.name] = len(MODEL_IDS)
+    _fingerprint.clear()
     _dispatch_law = _law_chain(list(LAWS.values()), 0)
     return law
 
@@ -451,6 +455,7 @@ def register_rupture(criterion):
         raise ValueError(f"rupture criterion {criterion.name!r} is already registered")
     RUPTURES[criterion.name] = criterion
     RUPTURE_IDS[criterion.name] = len(RUPTURE_IDS)
+    _fingerprint.clear()
     _dispatch_rupture = _rupture_chain(list(RUPTURES.values()), 0)
     return criterion
 
@@ -463,8 +468,10 @@ def freeze():
 
 
 def tables_fingerprint():
-    """A hash of every row's name and kernel source: part of the numba cache stamp, so that kernels
-    compiled with another set of laws are never loaded from the cache."""
+    """A hash of every row's name and kernel source: part of the numba cache stamp (wetdem.jitcache), so
+    that kernels compiled with another set of laws are never loaded from the cache."""
+    if _fingerprint:
+        return _fingerprint[0]
     h = hashlib.sha256()
     for table in (LAWS, RUPTURES):
         for name, row in table.items():
@@ -473,7 +480,8 @@ def tables_fingerprint():
                 h.update(inspect.getsource(row.kernel.py_func).encode())
             except (OSError, TypeError, AttributeError):
                 h.update(repr(row.kernel).encode())
-    return h.hexdigest()
+    _fingerprint.append(h.hexdigest())
+    return _fingerprint[0]
 
 
 _THRESHOLD = "bounds are wetdem's thresholds"
@@ -510,6 +518,7 @@ register_rupture(RuptureCriterion("lian", lian_rupture, "Lian, Thornton, Adams, 
 register_rupture(RuptureCriterion("willett-15", willett_rupture, "Willett et al., Langmuir 16 (2000) 9396, "
                                   "eq. 15"))
 MODEL_NONE = MODEL_IDS["none"]
+jitcache.add_stamp(tables_fingerprint)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -19,7 +19,6 @@ from numba import njit
 
 from .bridge_law import DRY, bridge_force, bridge_law, rupture_gap
 from .errors import SimulationError
-from .liquid import MIGRATION
 from .geometry.walls import wall_distance
 from .state import image_position
 
@@ -281,7 +280,7 @@ class Guard:
         self.largest_overlap_fixed = 0.0  # pairs with a rough-wall (fixed) particle
         self._pinch_warned = False
         self.liquid0 = sim.liquid_balance()["total"]
-        self.conserved = sim.wet and sim.liquid.lint[0] == MIGRATION
+        self.conserved = sim.migrating
         self.tally0 = sim.liquid.tally.copy() if sim.wet else np.zeros(2, np.int64)
         self.largest_drift = 0.0
         self._drift_warned = False
@@ -380,7 +379,7 @@ def bridge_report(sim, guard):
     """Fixed-volume bridges since the guard's start: one phrase with how many formed and ruptured and the
     liquid they created and removed [m³] (fixed mode creates and removes liquid by definition); empty in
     other modes."""
-    if not sim.wet or sim.liquid.lint[0] == MIGRATION:
+    if not sim.wet or sim.migrating:
         return ""
     formed, ruptured = (sim.liquid.tally - getattr(guard, "tally0", np.zeros(2, np.int64))).tolist()
     volume = sim.scene["liquid"]["bridge_volume"]

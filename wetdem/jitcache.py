@@ -18,6 +18,7 @@ from numba.core import caching
 
 _roots = []                 # registered package roots (absolute, normalised)
 _stamps = {}                # root -> stamp, computed once per process
+_extras = []                # callables whose value joins every stamp (add_stamp)
 _lock = threading.Lock()
 
 
@@ -65,7 +66,7 @@ class _TreeStamped:
         return self
 
     def get_source_stamp(self):
-        return ("wetdem.jitcache", _stamp(self._tree_root))
+        return ("wetdem.jitcache", _stamp(self._tree_root)) + tuple(extra() for extra in _extras)
 
 
 class TreeUserProvidedCacheLocator(_TreeStamped, caching.UserProvidedCacheLocator):
@@ -88,6 +89,15 @@ def _install():
     classes = impl._locator_classes
     if classes[:len(LOCATORS)] != list(LOCATORS):
         classes[:0] = [c for c in LOCATORS if c not in classes]
+
+
+def add_stamp(extra):
+    """Make ``extra()`` (a str, cheap to call) part of the stamp of every kernel under the registered roots:
+    a kernel cached while ``extra()`` had another value is compiled anew. wetdem.capillary_laws adds the
+    fingerprint of its tables, so a process that registered a law of its own never loads kernels compiled
+    without it."""
+    if extra not in _extras:
+        _extras.append(extra)
 
 
 def register(root):

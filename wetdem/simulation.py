@@ -15,7 +15,7 @@ from .geometry import split_bottom
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
-from .liquid import largest_rupture_distance, make_liquid
+from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid
 from .guard import finite_or_raise
 from .scene import Scene, check_duration, load_scene
 from .species import pair_tables, shortest_contact_time
@@ -105,7 +105,7 @@ class ParticleView:
 
     @film_volumes.setter
     def film_volumes(self, values):
-        if self._sim.liquid is None or self._sim.liquid.lint[0] != 2:
+        if not self._sim.migrating:
             raise ValueError("film_volumes: only a migration scene (liquid.mode = 'migration') has films")
         values = np.asarray(values, float)
         if values.shape != self._sim.liquid.film.shape or not np.all(values >= 0) or not np.isfinite(values).all():
@@ -522,6 +522,16 @@ class Simulation:
         inertia = 1.0 / self.P.inv_inertia[moving]
         return float(0.5 * np.sum(m * np.sum(self.P.vel[moving] ** 2, axis=1))
                      + 0.5 * np.sum(inertia * np.sum(self.P.omega[moving] ** 2, axis=1)))
+
+    @property
+    def neighbor_builds(self):
+        """Neighbour-list builds so far (they also set when the particles are re-sorted)."""
+        return int(self.counters[engine.BUILDS])
+
+    @property
+    def migrating(self):
+        """Whether the scene moves liquid between films and bridges (liquid.mode = 'migration')."""
+        return self.liquid is not None and int(self.liquid.lint[MODE]) == MIGRATION
 
     def n_contacts(self):
         """Touching particle-particle pairs (particle-wall contacts not included)."""

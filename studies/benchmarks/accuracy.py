@@ -283,12 +283,12 @@ def skin_vs_cost(start, duration, skins=(0.05, 0.1, 0.2, 0.25)):
     neighbour cells to its image)."""
     for skin_d in skins:
         sim = mini_from(start, {"simulation.skin": skin_d * 2.2e-3})
-        builds0 = int(sim.counters[1])
+        builds0 = sim.neighbor_builds
         t0 = time.perf_counter()
         sim.run(duration, progress=False)
         wall = time.perf_counter() - t0
         record(dict(study="skin", skin_diameters=skin_d, duration=duration, wall_s=wall,
-                    builds=int(sim.counters[1]) - builds0, pairs=int(sim.NL.start[-1]), steps=sim.step_count,
+                    builds=sim.neighbor_builds - builds0, pairs=int(sim.NL.start[-1]), steps=sim.step_count,
                     liquid_total=sim.liquid_balance()["total"], particles=len(sim.particles)))
 
 

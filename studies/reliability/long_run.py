@@ -83,7 +83,7 @@ def main(argv=None):
         "all_finite": bool(data[:, 12].all()), "wall_s_setup": t_setup, "wall_s_run": wall,
         "bridges_formed": int(sim.liquid.tally[0]) if sim.wet else 0,
         "bridges_ruptured": int(sim.liquid.tally[1]) if sim.wet else 0,
-        "neighbor_builds": int(sim.counters[1]), "threads": sim.threads,
+        "neighbor_builds": sim.neighbor_builds, "threads": sim.threads,
     }
     import xarray as xr
     ds = xr.Dataset({name: ("row", data[:, k]) for k, name in enumerate(COLUMNS)})

@@ -50,7 +50,7 @@ class SeriesRecorder:
         self.rows["bridges_formed"].append(int(tally[0]))
         self.rows["bridges_ruptured"].append(int(tally[1]))
         self.rows["kinetic_energy"].append(sim.kinetic_energy())
-        self.rows["neighbor_builds"].append(int(sim.counters[1]))
+        self.rows["neighbor_builds"].append(sim.neighbor_builds)
         self.rows["n_outside"].append(0 if self.guard is None else self.guard.n_outside)
         self.rows["liquid_outside"].append(0.0 if self.guard is None else self.guard.liquid_outside)
 

@@ -188,7 +188,7 @@ def restore_history(sim, state):
     if sim.wet:
         sim.NL.bridge[:m] = bridge
         sim.NL.share[:m] = share
-        if str(state.get("liquid_mode", "none")) == "migration" and sim.liquid.lint[0] == 2:
+        if str(state.get("liquid_mode", "none")) == "migration" and sim.migrating:
             sim.liquid.film[:] = state["film_volumes"]   # a wet start keeps its films; a dry one takes the scene's
         if "wall_bridge" in state and state["wall_bridge"].shape == sim.liquid.wall_bridge.shape:
             sim.liquid.wall_bridge[:] = state["wall_bridge"]
