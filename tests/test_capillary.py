@@ -506,3 +506,21 @@ def test_dialect_presets():
     # a Dialect instance is accepted where a name is
     custom = dataclasses.replace(w, name="custom", overlap_mode="none")
     assert cap.force("lambert", -1e-5, 2e-11, 1e-3, 1e-3, GAMMA, 20.0, dialect=custom) == 0.0
+
+
+def test_docs_list_every_registered_law_rupture_and_dialect():
+    """docs/liquid.md describes every row of the tables (a paragraph per law, a validity row, a rupture
+    row, a dialect bullet), and nothing that is not registered: the docs' lists follow the tables."""
+    import os
+    import re
+    text = open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
+                             "liquid.md"), encoding="utf-8").read()
+    laws_section = text[text.index("### The laws"):text.index("### Validity ranges")]
+    validity_section = text[text.index("### Validity ranges"):text.index("### Radius conventions")]
+    described = set(re.findall(r"^\*\*([a-z-]+)\.\*\*", laws_section, re.M))
+    assert described == set(laws.LAWS) - {"none"}
+    assert set(re.findall(r"^\| ([a-z-]+) \|", validity_section, re.M)) - {"law"} == set(laws.LAWS) - {"none"}
+    ruptures = text[text.index("### Rupture criteria"):text.index("### Dialects")]
+    assert set(re.findall(r"^\| `([a-z0-9-]+)`", ruptures, re.M)) == set(laws.RUPTURES)
+    dialect_section = text[text.index("### Dialects"):text.index("### For engine developers")]
+    assert set(re.findall(r"^- \*\*([a-z]+)\*\*:", dialect_section, re.M)) == set(dialects.DIALECTS)

@@ -2,19 +2,18 @@
 energy test stops a run made unstable on purpose, stays quiet while a dry packing settles and while
 capillary bridges pull particles together, and ``wetdem run`` names the last good checkpoint, from which
 the run can go on."""
-import io
-from contextlib import redirect_stderr, redirect_stdout
-
 import numpy as np
 import pytest
 import xarray as xr
 
 import wetdem
-from wetdem import cli, engine
+from wetdem import engine
 from wetdem.errors import SimulationError
 from wetdem.guard import Guard, energy_scale, mechanical_energy
 from wetdem.io.checkpoint import load_checkpoint
 from wetdem.scene import dumps
+
+from scenes import run_cli
 
 R = 1.1e-3
 
@@ -46,13 +45,6 @@ def force_dt(sim, per_contact):
     """dt = t_c / per_contact, past the scene check (which refuses dt > t_c/5) on purpose."""
     sim.dt = sim.contact_time / per_contact
     sim.params[engine.DT] = sim.dt
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        rc = cli.main(argv)
-    return rc, out.getvalue(), err.getvalue()
 
 
 # ---- detection --------------------------------------------------------------------------------------

@@ -165,22 +165,3 @@ def validity_warnings(model, volume, r_eff, contact_angle_deg):
     if law.checks is not None:
         out.extend(law.checks(vstar, th, v, r))
     return out
-    tag = "" if info.published else " (wetdem threshold)"
-    ref = law.reference
-    if np.any(v <= 0):
-        out.append(f"{model}: bridge volume <= 0 gives no force")
-    vstar = np.where(v > 0, v, np.nan) / r ** 3
-    vmax = info.max_volume_ratio
-    if vmax is not None and np.any(vstar >= vmax):
-        out.append(f"{model}: V/R^3 = {np.nanmax(vstar):.3g} outside the range V/R^3 < {vmax:g}"
-                   f"{tag} [{ref}]")
-    tmax = info.max_contact_angle_deg
-    if tmax is not None and np.any(th >= tmax):
-        out.append(f"{model}: contact angle {np.max(th):.3g} deg outside the range "
-                   f"theta < {tmax:g} deg{tag} [{ref}]")
-    if np.any(th >= 90.0):
-        out.append(f"{model}: contact angle >= 90 deg: cos(theta) <= 0, the bridge does not "
-                   "attract in these laws")
-    if law.checks is not None:
-        out.extend(law.checks(vstar, th, v, r))
-    return out

@@ -2,7 +2,9 @@
 time and restitution (their oracles), wetdem's packing file, work folders and the bridge read-back."""
 from __future__ import annotations
 
+import argparse
 import contextlib
+import json
 import math
 import shutil
 import tempfile
@@ -46,6 +48,17 @@ def restitution(radius, density=SEED_MATERIAL["density"], kn=SEED_MATERIAL["kn"]
     beta = g / (2.0 * mij)
     w = math.sqrt(kn / mij - beta ** 2)
     return math.exp(-beta * math.pi / w)
+
+
+def restitution_check(e_measured, radius, material, wall):
+    """A measured restitution against the linear spring-dashpot's, with absolute and with mass-scaled
+    damping: the dict of the three and whether it is the absolute one (within 1 %, and nearer to it)."""
+    args = (radius, material["density"], material["kn"], material["gamman"])
+    e_abs = restitution(*args, wall=wall)
+    e_mass = restitution(*args, wall=wall, mass_scaled=True)
+    return {"measured": e_measured, "absolute": e_abs, "mass_scaled": e_mass,
+            "matches_absolute": abs(e_measured - e_abs) < 0.01 * e_abs
+            and abs(e_measured - e_abs) < abs(e_measured - e_mass)}
 
 
 def work_folder(workdir, prefix):
@@ -104,3 +117,34 @@ def load_packing(packing_npz):
     pack["box_upper"] = np.asarray(pack["box_upper"], dtype=float).ravel()
     pack["periodic"] = np.asarray(pack["periodic"], dtype=bool).ravel()
     return pack
+
+
+def peer_parser(code, threads_help, skin_help, liquid_choices, liquid_help):
+    """The command line both runners share: ``python -m wetdem.peers.CODE PACKING.npz --steps ... --threads
+    ...`` or ``--check-damping``; each runner adds its own options to the returned parser."""
+    p = argparse.ArgumentParser(description=f"Time wetdem's dry benchmark scene in {code} (particle-steps/s).")
+    p.add_argument("packing", nargs="?", help="wetdem packing .npz")
+    p.add_argument("--steps", type=int, default=2000, help="timed steps (default 2000)")
+    p.add_argument("--threads", type=int, default=1, help=threads_help)
+    p.add_argument("--warmup", type=int, default=200, help="untimed steps first (default 200)")
+    p.add_argument("--skin", type=float, default=None, help=skin_help)
+    p.add_argument("--workdir", default=None, help="keep the input, data and log files here")
+    p.add_argument("--binary", default=None, help=f"{code} executable (default: the one on PATH)")
+    p.add_argument("--liquid", default="none", choices=liquid_choices, help=liquid_help)
+    p.add_argument("--check-damping", action="store_true",
+                   help="run the restitution check of the damping convention and exit")
+    return p
+
+
+def peer_main(parser, argv, check_damping, run):
+    """Parse ``argv``; print the damping check (exit 1 when it does not match absolute damping) or the
+    timed run ``run(args)`` as JSON."""
+    args = parser.parse_args(argv)
+    if args.check_damping:
+        res = check_damping(binary=args.binary, workdir=args.workdir)
+        print(json.dumps(res, indent=2))
+        return 0 if all(v["matches_absolute"] for v in res.values()) else 1
+    if not args.packing:
+        parser.error("a packing .npz is needed (or --check-damping)")
+    print(json.dumps(run(args), indent=2))
+    return 0

@@ -32,8 +32,6 @@ How the damping convention was checked (see ``check_damping_convention``):
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 import re
@@ -46,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, restitution,
-                     separating_pair, work_folder)
+from .common import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, peer_main, peer_parser,
+                     restitution_check, separating_pair, work_folder)
 
 # ----------------------------------------------------------------------------------------
 # LIGGGHTS input template (string.Template, $name placeholders).  Written for this module.
@@ -434,14 +432,7 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
                   re.finditer(r"^\s*(\d+)\s+\d+\s+(\S+)\s*$", log, flags=re.M)]
             if len(ke) < 2:
                 raise RuntimeError(f"could not read kinetic energy from {sub}/log.liggghts")
-            e_meas = math.sqrt(ke[-1] / ke[0])
-            e_abs = restitution(radius, mat["density"], mat["kn"], mat["gamman"], wall=wall)
-            e_mass = restitution(radius, mat["density"], mat["kn"], mat["gamman"], wall=wall,
-                                 mass_scaled=True)
-            out[case] = {"measured": e_meas, "absolute": e_abs, "mass_scaled": e_mass,
-                         "dt": dt, "steps": nsteps,
-                         "matches_absolute": abs(e_meas - e_abs) < 0.01 * e_abs
-                         and abs(e_meas - e_abs) < abs(e_meas - e_mass)}
+            out[case] = dict(restitution_check(math.sqrt(ke[-1] / ke[0]), radius, mat, wall), dt=dt, steps=nsteps)
     return out
 
 
@@ -486,34 +477,13 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(
-        description="Time wetdem's dry benchmark scene in LIGGGHTS (particle-steps/s).")
-    p.add_argument("packing", nargs="?", help="wetdem packing .npz")
-    p.add_argument("--steps", type=int, default=2000, help="timed steps (default 2000)")
-    p.add_argument("--threads", type=int, default=1, help="MPI processes (default 1)")
-    p.add_argument("--warmup", type=int, default=200, help="untimed steps first (default 200)")
-    p.add_argument("--skin", type=float, default=None,
-                   help="neighbour skin [m] (default 0.1 x mean diameter)")
-    p.add_argument("--workdir", default=None, help="keep input, data and log here")
+    p = peer_parser("LIGGGHTS", "MPI processes (default 1)", "neighbour skin [m] (default 0.1 x mean diameter)",
+                    ("none", "migration"), "none: dry; migration: films and bridges (cohesion easo/capillary/viscous)")
     p.add_argument("--processors", default="* * *",
                    help='LIGGGHTS processor grid (default "* * *"; "* * 1": no split along z)')
-    p.add_argument("--binary", default=None, help="LIGGGHTS executable (default: liggghts on PATH)")
-    p.add_argument("--liquid", default="none", choices=("none", "migration"),
-                   help="none: dry; migration: films and bridges (cohesion easo/capillary/viscous)")
-    p.add_argument("--check-damping", action="store_true",
-                   help="run the restitution check of the damping convention and exit")
-    args = p.parse_args(argv)
-    if args.check_damping:
-        res = check_damping_convention(binary=args.binary, workdir=args.workdir)
-        print(json.dumps(res, indent=2))
-        return 0 if all(v["matches_absolute"] for v in res.values()) else 1
-    if not args.packing:
-        p.error("a packing .npz is needed (or --check-damping)")
-    res = run_liggghts(args.packing, args.steps, threads=args.threads, workdir=args.workdir,
-                       skin=args.skin, warmup=args.warmup, binary=args.binary,
-                       processors=args.processors, liquid=args.liquid)
-    print(json.dumps(res, indent=2))
-    return 0
+    return peer_main(p, argv, check_damping_convention, lambda args: run_liggghts(
+        args.packing, args.steps, threads=args.threads, workdir=args.workdir, skin=args.skin, warmup=args.warmup,
+        binary=args.binary, processors=args.processors, liquid=args.liquid))
 
 
 if __name__ == "__main__":

@@ -41,7 +41,6 @@ enlarged bounds overlap are checked every step.  That is a Verlet list with skin
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -54,8 +53,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, restitution,
-                     separating_pair, work_folder)
+from .common import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, peer_main, peer_parser,
+                     restitution_check, separating_pair, work_folder)
 
 RESULT_TAG = "WETDEM_YADE_RESULT"
 
@@ -444,16 +443,10 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
             config = scene_config(pack, sub / "packing.npz", nsteps - mid, dt, 0.05 * radius,
                                   mid, mat, report_state=True)
             res = _run_script(binary, 1, sub, config, 300)
-            e_meas = _measured_restitution(case, res["velocities"], speed)
             args = (radius, mat["density"], mat["kn"], mat["gamman"])
-            e_abs = restitution(*args, wall=wall)
-            e_mass = restitution(*args, wall=wall, mass_scaled=True)
-            out[case] = {"measured": e_meas, "absolute": e_abs,
-                         "clipped": restitution_clipped(*args, wall=wall),
-                         "mass_scaled": e_mass, "dt": dt, "steps": nsteps,
-                         "pair_phys": res["pair_phys"],
-                         "matches_absolute": abs(e_meas - e_abs) < 0.01 * e_abs
-                         and abs(e_meas - e_abs) < abs(e_meas - e_mass)}
+            out[case] = dict(restitution_check(_measured_restitution(case, res["velocities"], speed), radius, mat,
+                                               wall), clipped=restitution_clipped(*args, wall=wall), dt=dt,
+                             steps=nsteps, pair_phys=res["pair_phys"])
     return out
 
 
@@ -483,34 +476,14 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(
-        description="Time wetdem's dry benchmark scene in YADE (particle-steps/s).")
-    p.add_argument("packing", nargs="?", help="wetdem packing .npz")
-    p.add_argument("--steps", type=int, default=2000, help="timed steps (default 2000)")
-    p.add_argument("--threads", type=int, default=1, help="OpenMP threads (default 1)")
-    p.add_argument("--warmup", type=int, default=200, help="untimed steps first (default 200)")
-    p.add_argument("--skin", type=float, default=None,
-                   help="neighbour skin [m] (default 0.1 x mean diameter; verletDist = skin/2)")
+    p = peer_parser("YADE", "OpenMP threads (default 1)",
+                    "neighbour skin [m] (default 0.1 x mean diameter; verletDist = skin/2)", ("none", "fixed"),
+                    "none: dry; fixed: a bridge of FIXED volume on every contact (ViscElCapMat)")
     p.add_argument("--target-interv", type=int, default=-1,
                    help="InsertionSortCollider.targetInterv (default -1: fixed sweep; YADE's 100)")
-    p.add_argument("--workdir", default=None, help="keep config, script and log here")
-    p.add_argument("--binary", default=None, help="YADE launcher (default: yade on PATH)")
-    p.add_argument("--liquid", default="none", choices=("none", "fixed"),
-                   help="none: dry; fixed: a bridge of FIXED volume on every contact (ViscElCapMat)")
-    p.add_argument("--check-damping", action="store_true",
-                   help="run the restitution check of the damping convention and exit")
-    args = p.parse_args(argv)
-    if args.check_damping:
-        res = check_damping_convention(binary=args.binary, workdir=args.workdir)
-        print(json.dumps(res, indent=2))
-        return 0 if all(v["matches_absolute"] for v in res.values()) else 1
-    if not args.packing:
-        p.error("a packing .npz is needed (or --check-damping)")
-    res = run_yade(args.packing, args.steps, threads=args.threads, workdir=args.workdir,
-                   skin=args.skin, warmup=args.warmup, binary=args.binary,
-                   target_interv=args.target_interv, liquid=args.liquid)
-    print(json.dumps(res, indent=2))
-    return 0
+    return peer_main(p, argv, check_damping_convention, lambda args: run_yade(
+        args.packing, args.steps, threads=args.threads, workdir=args.workdir, skin=args.skin, warmup=args.warmup,
+        binary=args.binary, target_interv=args.target_interv, liquid=args.liquid))
 
 
 if __name__ == "__main__":
