@@ -49,7 +49,7 @@ ENGINE = textwrap.dedent('''
         sim.advance(1)                                   # first contact: the bridge forms
     out["bridges"] = sims["fixed"].n_bridges()
     out["engine"] = []
-    for gap in (-3e-6, 3e-4):
+    for gap in (-3e-6, 1.3e-4):                          # touching; stretched to 0.4 s_c (Lian)
         force = {}
         for mode, sim in sims.items():
             sim.particles.velocities = np.zeros((2, 3))
@@ -101,7 +101,7 @@ def test_toy_law_runs_through_the_engine(tmp_path):
     assert out["public"] == pytest.approx([expected(0.0), expected(0.0), expected(3e-4)], rel=1e-13)
     assert any("V/R^3" in w and "(wetdem threshold)" in w for w in out["warnings"])
     assert out["bridges"] == 1
-    assert out["engine"] == pytest.approx([expected(-3e-6), expected(3e-4)], rel=1e-12)
+    assert out["engine"] == pytest.approx([expected(-3e-6), expected(1.3e-4)], rel=1e-12)
     assert "register capillary laws before the first wet simulation" in out["late"]
 
 

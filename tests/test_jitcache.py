@@ -88,4 +88,5 @@ def test_wetdem_registers_its_package_first():
     assert list(impl._locator_classes[:3]) == list(jitcache.LOCATORS)
     locator = engine.run_chunk._cache._impl.locator
     assert isinstance(locator, jitcache.LOCATORS)
-    assert locator.get_source_stamp() == ("wetdem.jitcache", jitcache.tree_stamp(root))
+    from wetdem.capillary_laws import tables_fingerprint
+    assert locator.get_source_stamp() == ("wetdem.jitcache", jitcache.tree_stamp(root), tables_fingerprint())

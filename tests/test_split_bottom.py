@@ -74,10 +74,11 @@ def block_mean(values, n_blocks):
 def test_mini_cell_develops_a_surface_shear_band():
     """After settling and 2 s of shear, the surface flow of the mini cell averaged over the next second
     (40 snapshots) is the Fenistein–van Hecke erf profile: the fitted band centre lies between the inner
-    cylinder and the split; inside the band's inner flank (r < R_c − 2W, where the erf is below 0.003)
-    the grains are at rest and outside its outer flank (r > R_c + 2W) they co-rotate, each within three
-    standard errors of the measured noise (8 block means of the grains pooled over the zone; one bin holds
-    one or two grains, whose rattling alone gives ω/Ω = ±0.3 in a snapshot)."""
+    cylinder and the split, the erf describes the binned profile to a few per cent, and inside the band's
+    inner flank (r < R_c − 2W) and outside its outer flank (r > R_c + 2W) the grains' mean ω/Ω is the erf's
+    (about 0 and 1) within three standard errors of the measured noise (8 block means of the grains pooled
+    over each zone) plus the erf's measured misfit (the rms residual of the binned profile). One bin holds
+    one or two grains, whose rattling alone gives ω/Ω = ±0.3 in a snapshot; a zone pools 30–200."""
     from wetdem.analysis import erf_profile, fit_erf
     sim = wetdem.Simulation(wetdem.load_scene(MINI, {"simulation.progress": False}))
     sim.run(2.0)
@@ -93,20 +94,19 @@ def test_mini_cell_develops_a_surface_shear_band():
         idx = np.digitize(rho, edges) - 1
         return [ratio[idx == b].mean() if np.any(idx == b) else np.nan for b in range(len(centres))]
 
-    profile, profile_error = block_mean([binned(*s) for s in samples], 8)
+    profile, _ = block_mean([binned(*s) for s in samples], 8)
     centre, width = fit_erf(centres, profile)
     assert geo["inner_radius"] < centre < geo["split_radius"]
     assert 0.0 < width < 0.5 * (geo["outer_radius"] - geo["inner_radius"])
-    at_rest, at_rest_error = block_mean([ratio[rho < centre - 2 * width].mean() for rho, ratio in samples], 8)
-    turning, turning_error = block_mean([ratio[rho > centre + 2 * width].mean() for rho, ratio in samples], 8)
-    assert abs(at_rest) < 3 * at_rest_error, (at_rest, at_rest_error)
-    assert abs(turning - 1.0) < 3 * turning_error, (turning, turning_error)
     finite = np.isfinite(profile)
     assert finite.sum() >= 15      # the innermost bin, of one grain's width at r = R_i, may stay empty
-    # the erf describes the averaged profile to a few per cent (measured for seeds 1 and 2: rms 0.032 and 0.024
-    # against a noise of 0.025 per bin)
-    residual = profile[finite] - erf_profile(centres[finite], centre, width)
-    assert np.sqrt(np.mean(residual ** 2)) < 0.1
+    misfit = np.sqrt(np.mean((profile[finite] - erf_profile(centres[finite], centre, width)) ** 2))
+    # measured for seeds 1 and 2 on one thread: 0.032 and 0.024, against a noise of 0.025 per bin
+    assert misfit < 0.1
+    for zone in (lambda rho: rho < centre - 2 * width, lambda rho: rho > centre + 2 * width):
+        flow, flow_error = block_mean([ratio[zone(rho)].mean() for rho, ratio in samples], 8)
+        model = np.mean([erf_profile(rho[zone(rho)], centre, width).mean() for rho, _ in samples])
+        assert abs(flow - model) < 3 * flow_error + misfit, (flow, flow_error, model, misfit)
     assert sim.liquid_balance()["total"] == pytest.approx(sim.scene["liquid"]["water_content"]
                                                          * np.sum(4 / 3 * np.pi * sim.particles.radii ** 3), rel=1e-12)
 

@@ -5,6 +5,7 @@ Bad input ends with one line naming the key and a non-zero exit status, never a 
 import argparse
 import os
 import sys
+import warnings
 
 from . import interrupt
 from .errors import SceneError, SimulationError
@@ -163,15 +164,25 @@ def _call(args):
         return _fail(args, exc)
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    """A warning as one line on stderr (``wetdem: warning: ...``), not Python's two-line form."""
+    print(f"wetdem: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None):
     """``wetdem`` on ``argv``; ``wetdem run`` stops at a safe point on SIGINT, SIGTERM and SIGHUP
-    (wetdem.interrupt; the previous handlers are back when it returns)."""
+    (wetdem.interrupt; the previous handlers are back when it returns). Warnings are one line each."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.func is not cmd_run:
-        return _call(args)
-    with interrupt.installed():
-        return _call(args)
+    shown = warnings.showwarning
+    warnings.showwarning = _warning_line
+    try:
+        if args.func is not cmd_run:
+            return _call(args)
+        with interrupt.installed():
+            return _call(args)
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

@@ -52,6 +52,31 @@ def _root_of(py_file):
     return None
 
 
+class TreeStamp:
+    """The source stamp of a kernel under a registered root: the hash of the root's .py files and the
+    values of the ``add_stamp`` callables, taken when numba compares it with a cache index or saves one.
+    numba asks for the stamp when a kernel is decorated, at import, before a capillary law registered by
+    the user's own module could count; so the value is read late, and what numba stores is plain."""
+
+    def __init__(self, root):
+        self.root = root
+
+    def value(self):
+        return ("wetdem.jitcache", _stamp(self.root)) + tuple(extra() for extra in _extras)
+
+    def __eq__(self, other):
+        return self.value() == (other.value() if isinstance(other, TreeStamp) else other)
+
+    def __ne__(self, other):
+        return not self == other
+
+    def __hash__(self):
+        return hash(self.value())
+
+    def __reduce__(self):
+        return tuple, (self.value(),)
+
+
 class _TreeStamped:
     """Mixin: a numba locator whose source stamp is the hash of the whole registered package tree."""
 
@@ -66,7 +91,7 @@ class _TreeStamped:
         return self
 
     def get_source_stamp(self):
-        return ("wetdem.jitcache", _stamp(self._tree_root)) + tuple(extra() for extra in _extras)
+        return TreeStamp(self._tree_root)
 
 
 class TreeUserProvidedCacheLocator(_TreeStamped, caching.UserProvidedCacheLocator):

@@ -700,6 +700,23 @@ def read_toml(path, key):
         raise SceneError(key, f"is not valid TOML: {exc}", path) from None
 
 
+def _leave_out_for_mode(data, overrides):
+    """An override of liquid.mode (``--set liquid.mode=fixed`` on a migration scene): the [liquid] keys of
+    the scene itself that the new mode ignores are left out, with one warning naming them; keys the
+    overrides give themselves are checked as usual (a key without effect there is refused)."""
+    mode = parse_override_value(overrides["liquid.mode"])
+    table = data.get("liquid")
+    if not isinstance(table, dict) or mode not in SCHEMA.keys["liquid"].keys["mode"].choices:
+        return
+    dropped = [name for name in keys_without_effect(mode) if name in table and f"liquid.{name}" not in overrides]
+    for name in dropped:
+        table.pop(name)
+    if dropped:
+        import warnings
+        warnings.warn(f"liquid.mode = '{mode}' (an override): the scene's {', '.join('liquid.' + n for n in dropped)} "
+                      "have no effect in that mode and are left out", stacklevel=3)
+
+
 def load_scene(source, overrides=None, base_dir=None):
     """Load and validate a scene from a TOML path or a dict; ``overrides`` is a flat dict of dotted keys.
     Relative paths in the scene (particles.start) are relative to the scene file's folder; for a dict,
@@ -717,6 +734,8 @@ def load_scene(source, overrides=None, base_dir=None):
     else:
         raise SceneError("scene", "must be a TOML path or a dict", type(source).__name__)
     overrides = dict(overrides or {})
+    if "liquid.mode" in overrides:
+        _leave_out_for_mode(data, overrides)
     for dotted, value in overrides.items():
         _apply_override(data, dotted, value)
     resolved = _resolve_table("", SCHEMA, data)
