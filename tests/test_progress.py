@@ -96,7 +96,7 @@ def test_disabled_reporter_writes_nothing():
 
 def test_wetdem_run_to_a_pipe_names_each_phase_in_plain_lines(tmp_path):
     """stderr a pipe (not a terminal): one line at the start of each phase naming it, one at its end, an
-    ETA in seconds that is not absurd, no carriage return; --quiet: nothing."""
+    ETA in seconds that is not absurd, no carriage return; --quiet: no progress (a warning stays)."""
     res = subprocess.run([sys.executable, "-m", "wetdem.cli", "run", BOX, "--out", str(tmp_path / "run"), *TINY],
                          capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
@@ -114,7 +114,8 @@ def test_wetdem_run_to_a_pipe_names_each_phase_in_plain_lines(tmp_path):
     assert order == sorted(order)
     res = subprocess.run([sys.executable, "-m", "wetdem.cli", "run", BOX, "--out", str(tmp_path / "quiet"), *TINY,
                           "--quiet"], capture_output=True, text=True, cwd=ROOT)
-    assert res.returncode == 0 and res.stderr == ""
+    # --quiet silences the progress; warnings stay (this tiny scene does not settle in its 0.02 s)
+    assert res.returncode == 0 and all(line.startswith("wetdem: warning: ") for line in res.stderr.splitlines())
 
 
 def _seconds(text):
