@@ -78,7 +78,8 @@ def settled_packing(n, cache):
     below SETTLED_RMS_SPEED), or for N = TILE_BASE k² tiled k × k from the settled TILE_BASE packing
     along the periodic x and y: the larger packings have the same height and local structure and differ
     only in width, so their cost per particle-step shows the code's scaling in N (a taller packing would
-    also settle longer and creep more). A cached file from before the speed criterion is made again."""
+    also settle longer and creep more). A cached file without the record of its RMS speed
+    (``settled_rms_speed``) is made again."""
     from .io.state_file import save_state
     from .simulation import Simulation
     os.makedirs(cache, exist_ok=True)

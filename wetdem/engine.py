@@ -47,10 +47,10 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     are listed in pending[i0:] (returns how many).
 
     The particle loop is written out here and holds no tuple of arrays and no call. numba reference-
-    counts every array taken out of a tuple, and the arrays passed into an inlined per-particle
-    function: its 18 increments and decrements (atomic operations) per particle cost a third of the dry
-    loop, when LLVM did not happen to prune them. A call, even one rarely made, keeps its ~70 array
-    fields live through the loop, which made the wet loop half again as slow as the dry one."""
+    counts every array taken out of a tuple and every array passed into an inlined per-particle
+    function, each count an atomic operation per particle, and whether LLVM prunes them depends on
+    unrelated code. A call, even one rarely made, keeps its ~70 array fields live through the loop, so
+    the rare bridge work is left to ``_bridges_of``."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
     law = DRY
     if lpar is not None:
@@ -232,9 +232,9 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
 def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
                 wall_event, lpar, lint):
     """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall).
-    Written out in the particle loop, like the pair loop: a call per particle near a wall cost 170 ns
-    there (its array arguments' reference counts), 8 % of the force pass on the 5 000 packing, all of it
-    in the bottom chunk."""
+    Written out in the particle loop, like the pair loop: a call per particle near a wall would pay its
+    array arguments' reference counts for every such particle, all of them in the bottom chunk of a
+    packing on a floor."""
     kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
     velocity, spin, wall_species, near, touch, xi = (walls.velocity, walls.spin, walls.species, walls.near,
                                                      walls.touch, walls.xi)

@@ -1,12 +1,12 @@
 """Throughput of wetdem against LIGGGHTS and YADE, and the tables of docs/performance.md made from it.
 
-    PYTHONPATH=. python studies/benchmarks/throughput.py run --tag 2026-12-13b      # measure (about 30 min)
-    PYTHONPATH=. python studies/benchmarks/throughput.py memory --tag 2026-12-13b   # peak memory, 1.28 M
-    PYTHONPATH=. python studies/benchmarks/throughput.py table --tag 2026-12-13b    # rewrite the docs tables
+    PYTHONPATH=. python studies/benchmarks/throughput.py run --tag TAG      # measure (about 70 min with 320 000)
+    PYTHONPATH=. python studies/benchmarks/throughput.py memory --tag TAG   # peak memory, 1.28 M
+    PYTHONPATH=. python studies/benchmarks/throughput.py table --tag TAG    # rewrite the docs tables
 
 ``run`` measures every (N, threads) case once per repeat, A B A B (wetdem dry, fixed-volume bridges,
 migration, then the peers on the very same packing file), and appends one JSON row per run to
-``throughput.jsonl``. Packings above 80 000 particles are tiled copies of the settled 80 000 packing
+``throughput.jsonl``. Packings above 20 000 particles are tiled copies of the settled 20 000 packing
 (``wetdem.bench.settled_packing``). ``table`` takes the medians of the rows of one tag and replaces the
 text between ``<!-- throughput:NAME -->`` and ``<!-- /throughput:NAME -->`` in docs/performance.md.
 """
