@@ -411,3 +411,15 @@ def test_unsettled_packing_is_reported(tmp_path):
     rc, out, err = run_cli(["run", _scene_file(tmp_path, data), "--out", str(tmp_path / "run"), "--quiet"])
     assert rc == 0 and "not settled" in out and "particles.settle_max_time" in out, (out, err)
     assert wetdem.Simulation(wetdem.load_scene(small_scene())).settled is None
+
+
+def test_mode_override_leaves_out_the_scene_keys_of_the_old_mode():
+    """--set liquid.mode=fixed on a migration scene: the scene's migration keys are left out with one
+    warning naming them; a migration key given by the overrides themselves is still refused."""
+    mini = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models",
+                        "split-bottom-mini.toml")
+    with pytest.warns(UserWarning, match=r"liquid.water_content, liquid.max_bridge_volume have no effect"):
+        scene = wetdem.load_scene(mini, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11})
+    assert scene["liquid"]["water_content"] is None and scene["liquid"]["bridge_volume"] == 2e-11
+    with pytest.raises(SceneError, match="liquid.water_content: has no effect with liquid.mode = 'fixed'"):
+        wetdem.load_scene(mini, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11, "liquid.water_content": 0.01})
