@@ -167,7 +167,7 @@ def table(args):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("what", choices=("run", "memory", "table"))
-    ap.add_argument("--tag", required=True, help="label of this session's rows (e.g. the date)")
+    ap.add_argument("--tag", required=True, help="label of this measurement's rows (e.g. the date)")
     ap.add_argument("--sizes", default="5000,20000,80000,320000")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--liquid", default="none,fixed,migration,fixed-yade,migration-liggghts",
