@@ -45,3 +45,22 @@ def random_box_scene(n=300, periodic=(False, False, False), seed=3, friction=0.5
         "particles": {"count": n, "radius_min": 0.6e-3, "radius_max": 1.4e-3,
                       "velocities": None},
     }
+
+
+def placed_scene(positions, radii, velocities=None, angular_velocities=None, *, material=None, species=None,
+                 contact=None, liquid=None, walls=None, geometry=None, **simulation):
+    """A scene of explicitly placed particles (positions [m], radii [m], velocities [m/s], angular
+    velocities [rad/s]): weightless, one thread, no progress unless ``simulation`` says otherwise; the
+    other tables as given (left out: their defaults)."""
+    particles = {"positions": np.asarray(positions, float).tolist(), "radii": np.asarray(radii, float).tolist()}
+    if velocities is not None:
+        particles["velocities"] = np.asarray(velocities, float).tolist()
+    if angular_velocities is not None:
+        particles["angular_velocities"] = np.asarray(angular_velocities, float).tolist()
+    scene = {"simulation": dict({"gravity": [0.0, 0.0, 0.0], "progress": False, "threads": 1}, **simulation),
+             "particles": particles}
+    for name, table in (("material", material), ("species", species), ("contact", contact), ("liquid", liquid),
+                        ("walls", walls), ("geometry", geometry)):
+        if table is not None:
+            scene[name] = table
+    return scene

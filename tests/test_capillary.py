@@ -13,6 +13,8 @@ from wetdem import capillary as cap
 from wetdem import capillary_laws as laws
 from wetdem import dialects
 
+from scenes import placed_scene
+
 GAMMA = 0.0206          # N/m (the 2015 seed)
 R0 = 1.1e-3             # m
 MODELS = ["willett-numeric", "willett-analytic", "rabinovich", "lambert", "weigert", "soulie"]
@@ -326,9 +328,8 @@ def test_pair_loop_applies_the_law(model):
         sims = {}
         for liquid in ({"mode": "none"}, {"mode": "fixed", "bridge_volume": V, "model": model, "dialect": d,
                                           "contact_angle_deg": thd, "surface_tension": GAMMA}):
-            scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
-                     "material": {"friction": 0.0}, "liquid": liquid,
-                     "particles": {"positions": [[0, 0, 0], [ra + rb - 1e-7, 0, 0]], "radii": [ra, rb]}}
+            scene = placed_scene([[0, 0, 0], [ra + rb - 1e-7, 0, 0]], [ra, rb], material={"friction": 0.0},
+                                 liquid=liquid)
             sims[liquid["mode"]] = sim = wetdem.Simulation(scene)
             sim.advance(1)                     # first contact: the bridge forms
         assert sims["fixed"].n_bridges() == 1

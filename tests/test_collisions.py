@@ -27,6 +27,8 @@ from scipy.integrate import solve_ivp
 import wetdem
 from wetdem.species import contact_time, restitution
 
+from scenes import placed_scene
+
 # seed material (docs/model.md), μ = 0.5
 R = 0.0011
 RHO = 2000.0
@@ -109,15 +111,10 @@ def material(**changes):
 
 def base_scene(positions, velocities, dt="auto", steps_per_contact=50, tension=True, walls=(), **mat):
     n = len(positions)
-    sim = {"gravity": [0.0, 0.0, 0.0], "progress": False, "threads": 1, "dt": dt}
-    if dt == "auto":
-        sim["steps_per_contact"] = steps_per_contact
-    return {"simulation": sim, "material": material(**mat),
-            "contact": {"tangential": "auto", "normal_tension": tension},
-            "particles": {"positions": [list(map(float, p)) for p in positions], "radii": [R] * n,
-                          "velocities": [list(map(float, v)) for v in velocities],
-                          "angular_velocities": [[0.0, 0.0, 0.0]] * n},
-            "geometry": {"kind": "none"}, "walls": list(walls)}
+    timing = {"dt": dt, "steps_per_contact": steps_per_contact} if dt == "auto" else {"dt": dt}
+    return placed_scene(positions, [R] * n, velocities, np.zeros((n, 3)), material=material(**mat),
+                        contact={"tangential": "auto", "normal_tension": tension}, geometry={"kind": "none"},
+                        walls=list(walls), **timing)
 
 
 WALL = {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}

@@ -17,6 +17,8 @@ import numpy as np
 
 import wetdem
 
+from scenes import placed_scene
+
 R = 0.0011
 RHO = 2000.0
 KN, KT = 110.0, 12.0
@@ -49,17 +51,13 @@ def elastic_energy(positions, radii, box=None, kn=KN):
 
 def box_scene(pos, vel, box, friction, damping, omega=None):
     n = len(pos)
-    return {"simulation": {"gravity": [0.0, 0.0, 0.0], "progress": False, "dt": "auto", "threads": 1},
-            "material": {"density": RHO, "stiffness_normal": KN,
-                         "stiffness_tangential": KT if friction else 0.0,
-                         "damping_normal": 0.002 if damping else 0.0,
-                         "damping_tangential": 0.0005 if damping else 0.0,
-                         "friction": 0.5 if friction else 0.0},
-            "contact": {"tangential": "coulomb" if friction else "none", "normal_tension": True},
-            "particles": {"positions": pos.tolist(), "radii": [R] * n, "velocities": vel.tolist(),
-                          "angular_velocities": (np.zeros((n, 3)) if omega is None else omega).tolist()},
-            "geometry": {"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [box] * 3,
-                         "periodic": [True, True, True]}}
+    return placed_scene(pos, [R] * n, vel, np.zeros((n, 3)) if omega is None else omega, dt="auto",
+                        material={"density": RHO, "stiffness_normal": KN, "stiffness_tangential": KT if friction else 0.0,
+                                  "damping_normal": 0.002 if damping else 0.0,
+                                  "damping_tangential": 0.0005 if damping else 0.0, "friction": 0.5 if friction else 0.0},
+                        contact={"tangential": "coulomb" if friction else "none", "normal_tension": True},
+                        geometry={"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [box] * 3,
+                                  "periodic": [True, True, True]})
 
 
 N_GAS = 100

@@ -17,6 +17,8 @@ from wetdem.errors import SceneError
 from wetdem.fields import MIRROR, OPEN, PERIODIC, FieldAccumulator, FieldGrid, FieldRecorder, fields_dataset
 from wetdem.io.fields_file import write_fields
 
+from scenes import placed_scene
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONTRACT = ("solid_fraction", "omega_ratio", "water_content", "water_content_film", "water_content_bridge",
             "liquid_volume", "coordination_number", "wet_coordination_number", "contact_number_probability")
@@ -294,8 +296,7 @@ def test_coordination_number_of_a_touching_lattice(kind, z_bulk):
     r = 1e-3
     pos, edge = lattice(kind, 6, r)
     n = len(pos)
-    scene = {"simulation": {"progress": False, "gravity": [0.0, 0.0, 0.0], "threads": 1},
-             "particles": {"positions": pos.tolist(), "radii": [r] * n}}
+    scene = placed_scene(pos, [r] * n)
     sim = wetdem.Simulation(wetdem.load_scene(scene))
     # brute force: pairs closer than 2r
     dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import wetdem
-from scenes import random_box_scene
+from scenes import placed_scene, random_box_scene
 
 R = 1.1e-3
 THETA_DEG = 20.0
@@ -17,11 +17,8 @@ def lian(volume, theta_deg=THETA_DEG):
 
 
 def pair_scene(liquid, gap=-1e-6, velocities=((0, 0, 0), (0, 0, 0)), skin="auto"):
-    return {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1, "skin": skin},
-            "material": {"friction": 0.0},
-            "liquid": dict({"contact_angle_deg": THETA_DEG}, **liquid),
-            "particles": {"positions": [[0, 0, 0], [2 * R + gap, 0, 0]], "radii": [R, R],
-                          "velocities": [list(v) for v in velocities]}}
+    return placed_scene([[0, 0, 0], [2 * R + gap, 0, 0]], [R, R], velocities, material={"friction": 0.0},
+                        liquid=dict({"contact_angle_deg": THETA_DEG}, **liquid), skin=skin)
 
 
 def test_rupture_exactly_at_lian_distance():
@@ -79,10 +76,9 @@ def test_many_contacts_in_one_step_equal_split():
     pos = np.vstack([[0, 0, 0], directions * (2 * R + 2e-5)])
     vel = np.vstack([[0, 0, 0], -directions * 0.05])
     vc, vn, vmin, vmax = 6e-11, 1e-12, 1e-13, 4e-11
-    scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
-             "material": {"friction": 0.0},
-             "liquid": {"mode": "migration", "film_volume": vn, "max_bridge_volume": vmax, "min_film_volume": vmin},
-             "particles": {"positions": pos.tolist(), "radii": [R] * 7, "velocities": vel.tolist()}}
+    scene = placed_scene(pos, [R] * 7, vel, material={"friction": 0.0},
+                         liquid={"mode": "migration", "film_volume": vn, "max_bridge_volume": vmax,
+                                 "min_film_volume": vmin})
     sim = wetdem.Simulation(scene)
     films = np.full(7, vn)
     films[0] = vc
@@ -198,11 +194,9 @@ def test_wet_wall_bridge_from_particle_film_only():
     """A particle bouncing off a wet wall: the bridge takes the particle's film (above V_min, up to V_max)
     and its rupture gives it all back."""
     v = 1e-11
-    scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1},
-             "material": {"friction": 0.0},
-             "liquid": {"mode": "migration", "film_volume": v, "max_bridge_volume": 4e-11, "wet_walls": True},
-             "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}],
-             "particles": {"positions": [[0, 0, R + 1e-5]], "radii": [R], "velocities": [[0, 0, -0.3]]}}
+    scene = placed_scene([[0, 0, R + 1e-5]], [R], [[0, 0, -0.3]], material={"friction": 0.0},
+                         liquid={"mode": "migration", "film_volume": v, "max_bridge_volume": 4e-11, "wet_walls": True},
+                         walls=[{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}])
     sim = wetdem.Simulation(scene)
     seen_bridge = False
     for _ in range(600):

@@ -10,6 +10,8 @@ import pytest
 import wetdem
 from wetdem.species import restitution
 
+from scenes import placed_scene
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 R = 1.1e-3
 
@@ -17,11 +19,9 @@ R = 1.1e-3
 def test_mixed_pair_uses_mean_material():
     species = [{"name": "soft", "stiffness_normal": 60.0, "damping_normal": 0.001, "density": 1500.0},
                {"name": "hard", "stiffness_normal": 200.0, "damping_normal": 0.005, "density": 2500.0}]
-    scene = {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1, "steps_per_contact": 400},
-             "species": species,
-             "contact": {"tangential": "none"},
-             "particles": {"positions": [[0, 0, 0], [2 * R + 1e-5, 0, 0]], "radii": [R, R],
-                           "velocities": [[0.05, 0, 0], [-0.05, 0, 0]], "species": ["soft", "hard"]}}
+    scene = placed_scene([[0, 0, 0], [2 * R + 1e-5, 0, 0]], [R, R], [[0.05, 0, 0], [-0.05, 0, 0]],
+                         species=species, contact={"tangential": "none"}, steps_per_contact=400)
+    scene["particles"]["species"] = ["soft", "hard"]
     sim = wetdem.Simulation(scene)
     m1 = 1500.0 * 4 / 3 * math.pi * R ** 3
     m2 = 2500.0 * 4 / 3 * math.pi * R ** 3

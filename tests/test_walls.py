@@ -6,16 +6,15 @@ import pytest
 import wetdem
 from wetdem.species import restitution
 
+from scenes import placed_scene
+
 R = 1.1e-3
 M = 2000.0 * 4.0 / 3.0 * math.pi * R ** 3
 
 
 def one_particle(walls, pos, vel, friction=0.0, omega=(0, 0, 0)):
-    return {"simulation": {"gravity": [0, 0, 0], "progress": False, "threads": 1, "steps_per_contact": 200},
-            "material": {"friction": friction},
-            "walls": walls,
-            "particles": {"positions": [list(pos)], "radii": [R], "velocities": [list(vel)],
-                          "angular_velocities": [list(omega)]}}
+    return placed_scene([pos], [R], [vel], [omega], material={"friction": friction}, walls=walls,
+                        steps_per_contact=200)
 
 
 @pytest.mark.parametrize("inside", [True, False])
