@@ -421,5 +421,6 @@ def test_mode_override_leaves_out_the_scene_keys_of_the_old_mode():
     with pytest.warns(UserWarning, match=r"liquid.water_content, liquid.max_bridge_volume have no effect"):
         scene = wetdem.load_scene(mini, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11})
     assert scene["liquid"]["water_content"] is None and scene["liquid"]["bridge_volume"] == 2e-11
-    with pytest.raises(SceneError, match="liquid.water_content: has no effect with liquid.mode = 'fixed'"):
+    with pytest.raises(SceneError, match="liquid.water_content: has no effect with liquid.mode = 'fixed'"), \
+            pytest.warns(UserWarning, match="liquid.max_bridge_volume have no effect"):
         wetdem.load_scene(mini, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11, "liquid.water_content": 0.01})
