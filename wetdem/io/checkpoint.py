@@ -32,7 +32,7 @@ from ..state import empty_neighbor_list
 from .state_file import state_arrays, validate_state, write_npz
 
 FORMAT = "wetdem-checkpoint"
-VERSION = 1
+VERSION = 2                 # the recorders hold series.nc's bridge counts (bridges_formed, bridges_ruptured)
 
 # derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
 _SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending"), "F": ("rows",)}
@@ -103,7 +103,8 @@ def load_checkpoint(path):
         raise SceneError("--resume", "is a saved state, not a checkpoint (it lacks the engine arrays)", path)
     meta = json.loads(str(out["meta"]))
     if meta.get("version") != VERSION:
-        raise SceneError("--resume", f"checkpoint version {meta.get('version')} is not {VERSION}", path)
+        raise SceneError("--resume", f"checkpoint version {meta.get('version')} is not {VERSION} (written by another "
+                         "wetdem; its state can still start a new run: --set particles.start=PATH)", path)
     validate_state(out, "--resume", path)
     out["meta"] = meta
     return out
