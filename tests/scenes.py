@@ -1,7 +1,8 @@
 """Scene builders and the in-process command line shared by the tests (no pytest fixtures; import with
 ``from scenes import ...``)."""
 import io
-from contextlib import redirect_stderr, redirect_stdout
+import os
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
 
 import numpy as np
 
@@ -64,3 +65,28 @@ def placed_scene(positions, radii, velocities=None, angular_velocities=None, *, 
         if table is not None:
             scene[name] = table
     return scene
+
+
+def mtime(path):
+    """A file's modification time [ns], or None while it does not exist."""
+    try:
+        return os.stat(path).st_mtime_ns
+    except FileNotFoundError:
+        return None
+
+
+@contextmanager
+def stopping_after_checkpoints(count):
+    """Within the block, ``wetdem run`` stops, as if killed, right after it has written ``count``
+    checkpoints."""
+    import pytest
+    from wetdem import runner
+    real = runner.Checkpointer.__call__
+
+    def stopping(self, sim):
+        real(self, sim)
+        if self.written == count:
+            raise KeyboardInterrupt
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner.Checkpointer, "__call__", stopping)
+        yield

@@ -24,7 +24,7 @@ from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
 from wetdem.scene import SCHEMA, Table, TableList
 from wetdem.scene import dumps
 
-from scenes import run_cli, small_scene
+from scenes import mtime, run_cli, small_scene, stopping_after_checkpoints
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.path.join(ROOT, "models")
@@ -135,13 +135,6 @@ def _same_outputs(ref, other):
             assert a[key].tobytes() == b[key].tobytes(), key
 
 
-def _mtime(path):
-    try:
-        return os.stat(path).st_mtime_ns
-    except FileNotFoundError:
-        return None
-
-
 def test_kill9_at_random_moments_then_resume(tmp_path):
     """kill -9 a run (and then its resumes) at random moments while it writes a checkpoint and series.nc
     every 40 steps: each time the checkpoint loads and every .nc reads; --resume then finishes the run
@@ -155,10 +148,10 @@ def test_kill9_at_random_moments_then_resume(tmp_path):
     kills, mid_write = 0, 0
     argv = _run_args(scene, out, *extra)
     for attempt in range(4):
-        before = _mtime(out / "checkpoint.npz")
+        before = mtime(out / "checkpoint.npz")
         proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = time.time()
-        while _mtime(out / "checkpoint.npz") == before and proc.poll() is None and time.time() - t0 < 120:
+        while mtime(out / "checkpoint.npz") == before and proc.poll() is None and time.time() - t0 < 120:
             time.sleep(0.01)     # until this process has written a checkpoint, then a random moment
         time.sleep(rng.uniform(0.0, 0.6))
         if proc.poll() is None:
@@ -177,25 +170,17 @@ def test_kill9_at_random_moments_then_resume(tmp_path):
     assert res.returncode == 0 and "complete" in res.stdout
 
 
-def test_resume_in_process_matches_uninterrupted(tmp_path, monkeypatch):
+def test_resume_in_process_matches_uninterrupted(tmp_path):
     """An interrupted run (stopped by an error after its second checkpoint) resumes to the same outputs."""
     scene = _write_scene(tmp_path / "scene.toml", duration=0.01)
     sets = ["--set", "output.checkpoint_interval=0.002"]
     rc, _, err = run_cli(["run", scene, "--out", str(tmp_path / "ref"), "--quiet", *sets])
     assert rc == 0, err
-    from wetdem import runner
-    real = runner.Checkpointer.__call__
-
-    def stop_after_two(self, sim):
-        real(self, sim)
-        if self.written == 2:
-            raise KeyboardInterrupt
-    monkeypatch.setattr(runner.Checkpointer, "__call__", stop_after_two)
     out = tmp_path / "cut"
-    rc, _, err = run_cli(["run", scene, "--out", str(out), "--quiet", *sets])
+    with stopping_after_checkpoints(2):
+        rc, _, err = run_cli(["run", scene, "--out", str(out), "--quiet", *sets])
     assert rc == 130 and "--resume" in err
     assert not (out / "fields.nc").exists()
-    monkeypatch.setattr(runner.Checkpointer, "__call__", real)
     rc, outtext, err = run_cli(["run", "--resume", str(out), "--quiet"])
     assert rc == 0, err
     assert "resumed" in outtext and not (out / "error.txt").exists()

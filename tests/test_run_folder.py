@@ -21,7 +21,7 @@ from wetdem.io.atomic import TMP_PREFIX
 from wetdem.io.checkpoint import load_checkpoint
 from wetdem.scene import dumps
 
-from scenes import run_cli, small_scene
+from scenes import mtime, run_cli, small_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -218,13 +218,6 @@ def test_library_use_keeps_the_default_signal_behaviour():
 SIGNALS = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
 
 
-def _mtime(path):
-    try:
-        return os.stat(path).st_mtime_ns
-    except FileNotFoundError:
-        return None
-
-
 def _outcome(err):
     """Where a signal landed, from the one line it left."""
     for text, name in (("before the", "start-up"), ("after the run had completed", "after the end"),
@@ -252,11 +245,11 @@ def test_signals_at_random_moments_then_resume(tmp_path):
     for attempt in range(6):
         argv = again if (out / "checkpoint.npz").exists() else fresh
         signum = SIGNALS[attempt % 3]
-        before = _mtime(out / "checkpoint.npz")
+        before = mtime(out / "checkpoint.npz")
         proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         if attempt % 2:         # in the timed run: once this process has written a checkpoint, a random moment
             t0 = time.time()
-            while _mtime(out / "checkpoint.npz") == before and proc.poll() is None and time.time() - t0 < 60:
+            while mtime(out / "checkpoint.npz") == before and proc.poll() is None and time.time() - t0 < 60:
                 time.sleep(0.005)
             time.sleep(rng.uniform(0.0, 1.0))
         else:                   # from the start: mostly in Python's start-up, the build or the first writes

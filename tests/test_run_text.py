@@ -9,11 +9,10 @@ import pytest
 import xarray as xr
 
 import wetdem
-from wetdem import runner
 from wetdem.io.state_file import save_state
 from wetdem.scene import dumps
 
-from scenes import run_cli, small_scene
+from scenes import run_cli, small_scene, stopping_after_checkpoints
 
 NAME = "🧪 ü 漢"          # outside the Basic Multilingual Plane, Latin-1 and CJK
 
@@ -50,33 +49,26 @@ def test_unicode_strings_round_trip_through_scene_toml():
     assert tomllib.loads(dumps({"a": {"b": None, "c": "x"}, "d": None})) == {"a": {"c": "x"}}   # None: left out
 
 
-def _interrupted_run(monkeypatch, scene_path, out, *sets):
+def _interrupted_run(scene_path, out, *sets):
     """wetdem run stopped (as if killed) after its first checkpoint."""
-    real = runner.Checkpointer.__call__
-
-    def stop_after_one(self, sim):
-        real(self, sim)
-        if self.written == 1:
-            raise KeyboardInterrupt
-    monkeypatch.setattr(runner.Checkpointer, "__call__", stop_after_one)
-    rc, _, err = run_cli(["run", str(scene_path), "--out", str(out), "--quiet",
-                          "--set", "output.checkpoint_interval=0.002", *sets])
-    monkeypatch.setattr(runner.Checkpointer, "__call__", real)
+    with stopping_after_checkpoints(1):
+        rc, _, err = run_cli(["run", str(scene_path), "--out", str(out), "--quiet",
+                              "--set", "output.checkpoint_interval=0.002", *sets])
     assert rc == 130, err
 
 
-def test_unicode_scene_runs_and_resumes(tmp_path, monkeypatch):
+def test_unicode_scene_runs_and_resumes(tmp_path):
     scene_path = tmp_path / "scene.toml"
     scene_path.write_text(dumps(unicode_scene()), encoding="utf-8")
     out = tmp_path / "run"
-    _interrupted_run(monkeypatch, scene_path, out)
+    _interrupted_run(scene_path, out)
     assert tomllib.loads((out / "scene.toml").read_text(encoding="utf-8"))["species"][0]["name"] == NAME
     rc, text, err = run_cli(["run", "--resume", str(out), "--quiet"])
     assert rc == 0, err
     assert "resumed" in text
 
 
-def test_moved_run_folder_resumes_and_reruns(tmp_path, monkeypatch):
+def test_moved_run_folder_resumes_and_reruns(tmp_path):
     """tmp/a/{start.npz, run/} moved to tmp/b: the run resumes from its new place, with the same outputs
     as a run never interrupted, and its scene.toml reruns there."""
     a = tmp_path / "a"
@@ -90,7 +82,7 @@ def test_moved_run_folder_resumes_and_reruns(tmp_path, monkeypatch):
     rc, _, err = run_cli(["run", str(scene_path), "--out", str(tmp_path / "ref"), "--quiet",
                           "--set", "output.checkpoint_interval=0.002", *start])
     assert rc == 0, err
-    _interrupted_run(monkeypatch, scene_path, a / "run", *start)
+    _interrupted_run(scene_path, a / "run", *start)
     assert tomllib.loads((a / "run" / "scene.toml").read_text())["particles"]["start"] == os.path.join("..", "start.npz")
     b = tmp_path / "b"
     shutil.move(str(a), str(b))

@@ -433,30 +433,31 @@ def _check_open(what):
                            "process: the compiled kernels hold the tables of that moment")
 
 
+def _add_row(table, ids, row, what, plural):
+    """Put ``row`` into ``table`` with the next id in ``ids`` (the caller rebuilds the dispatch over the
+    rows it returns). RuntimeError once the tables are compiled, ValueError on a name already taken."""
+    _check_open(plural)
+    if row.name in table:
+        raise ValueError(f"{what} {row.name!r} is already registered")
+    table[row.name] = row
+    ids[row.name] = len(ids)
+    _fingerprint.clear()
+    return list(table.values())
+
+
 def register_law(law):
     """Add a force law (a :class:`CapillaryLaw` row): it gets the next id, becomes a choice of
     ``liquid.model`` and is dispatched by :func:`bridge_force`. ValueError on a name already taken."""
     global _dispatch_law
-    _check_open("capillary laws")
-    if law.name in LAWS:
-        raise ValueError(f"capillary law {law.name!r} is already registered")
-    LAWS[law.name] = law
-    MODEL_IDS[law.name] = len(MODEL_IDS)
-    _fingerprint.clear()
-    _dispatch_law = _law_chain(list(LAWS.values()), 0)
+    _dispatch_law = _law_chain(_add_row(LAWS, MODEL_IDS, law, "capillary law", "capillary laws"), 0)
     return law
 
 
 def register_rupture(criterion):
     """Add a rupture criterion (a :class:`RuptureCriterion` row), the next id."""
     global _dispatch_rupture
-    _check_open("rupture criteria")
-    if criterion.name in RUPTURES:
-        raise ValueError(f"rupture criterion {criterion.name!r} is already registered")
-    RUPTURES[criterion.name] = criterion
-    RUPTURE_IDS[criterion.name] = len(RUPTURE_IDS)
-    _fingerprint.clear()
-    _dispatch_rupture = _rupture_chain(list(RUPTURES.values()), 0)
+    _dispatch_rupture = _rupture_chain(_add_row(RUPTURES, RUPTURE_IDS, criterion, "rupture criterion",
+                                                    "rupture criteria"), 0)
     return criterion
 
 
