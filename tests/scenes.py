@@ -43,8 +43,7 @@ def random_box_scene(n=300, periodic=(False, False, False), seed=3, friction=0.5
         "material": {"friction": friction},
         "geometry": {"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [edge, edge, edge],
                      "periodic": list(periodic)},
-        "particles": {"count": n, "radius_min": 0.6e-3, "radius_max": 1.4e-3,
-                      "velocities": None},
+        "particles": {"count": n, "radius_min": 0.6e-3, "radius_max": 1.4e-3},
     }
 
 

@@ -8,7 +8,6 @@ from scenes import random_box_scene
 
 def run_once(threads):
     scene = random_box_scene(n=500, phi=0.2, threads=threads)
-    scene["particles"] = {k: v for k, v in scene["particles"].items() if v is not None}
     sim = wetdem.Simulation(scene)
     sim.advance(2000)
     return sim.particles.positions, sim.particles.velocities, sim.particles.angular_velocities

@@ -81,8 +81,7 @@ def particle_sums(s, pairs, inside=None, bridge_inside=None):
 def integrals(ds):
     vol = ds["bin_volume"]
     return dict(volume=float((ds["solid_fraction"] * vol).sum()), mass=float((ds["mass_density"] * vol).sum()),
-                momentum=np.array([float((ds["mass_density"] * ds[f"velocity_{c}"] * vol).fillna(0).sum())
-                                   for c in "xyz"]),
+                momentum=np.array([float((ds["momentum_density"].sel(component=c) * vol).sum()) for c in "xyz"]),
                 liquid=float(ds["liquid_volume"].sum()))
 
 
@@ -262,19 +261,19 @@ def test_cylindrical_bins_integrals_and_rigid_rotation(method):
     assert float((ds["solid_fraction"] * vol).sum()) == pytest.approx(n * 4 / 3 * np.pi * 0.8e-3 ** 3, rel=1e-12)
     assert float(ds["liquid_volume"].sum()) == pytest.approx(film.sum(), rel=1e-12)
     m = 1.0 / inv_mass
-    assert float((ds["mass_density"] * ds["velocity_z"] * vol).fillna(0).sum()) == pytest.approx(
+    assert float((ds["momentum_density"].sel(component="z") * vol).sum()) == pytest.approx(
         np.sum(m * 0.01), rel=1e-12)
     # rigid rotation: omega = Ω everywhere there are particles, v_r = 0
     occupied = ds["mass_density"] > 0
     np.testing.assert_allclose(ds["omega_ratio"].where(occupied).values[occupied.values], 1.0, rtol=1e-12)
-    np.testing.assert_allclose(ds["velocity_r"].where(occupied).values[occupied.values], 0.0, atol=1e-15)
+    np.testing.assert_allclose(ds["velocity"].sel(component="r").where(occupied).values[occupied.values], 0.0, atol=1e-15)
     if method == "centre":
         # v_phi of a bin = mass-weighted mean of omega0 r_p over its particles
         r_p = np.hypot(pos[:, 0], pos[:, 1])
         k = ((r_p - 0.02) // 0.002).astype(int), ((pos[:, 2] + 0.01) // 0.002).astype(int)
         sel = (k[0] == 10) & (k[1] == 8)
         expected = np.sum(m[sel] * omega0 * r_p[sel]) / np.sum(m[sel])
-        assert float(ds["velocity_phi"].squeeze().isel(r=10, z=8)) == pytest.approx(expected, rel=1e-12)
+        assert float(ds["velocity"].sel(component="phi").squeeze().isel(r=10, z=8)) == pytest.approx(expected, rel=1e-12)
         phi_expected = np.sum(4 / 3 * np.pi * radius[sel] ** 3) / (0.5 * alpha * (e[11] ** 2 - e[10] ** 2) * 0.002)
         assert float(ds["solid_fraction"].squeeze().isel(r=10, z=8)) == pytest.approx(phi_expected, rel=1e-12)
 
@@ -383,7 +382,7 @@ def test_recorder_in_a_wet_run_conserves_liquid_and_counts_snapshots():
     t0 = sim.start_time + s0 * sim.dt
     expected = [s for s in range(s0, s0 + n_steps + 1) if s % rec.interval_steps == 0
                 and t0 + 0.5 * duration - 0.5 * sim.dt <= sim.start_time + s * sim.dt <= t0 + duration + 0.5 * sim.dt]
-    assert rec.acc.n_snapshots == len(expected) > 3
+    assert rec.acc.samples() == len(expected) > 3
     ds = rec.dataset()
     assert sim.n_bridges() > 0
     # liquid: the binned total equals the simulation's total (films + bridges; mirror walls, no fixed particles)
@@ -400,7 +399,7 @@ def test_recorder_in_a_wet_run_conserves_liquid_and_counts_snapshots():
     assert float((one["mass_density"] * vol).sum()) == pytest.approx(masses.sum(), rel=1e-12)
     mv = masses[:, None] * sim.particles.velocities
     for a, c in enumerate("xyz"):
-        assert float((one["mass_density"] * one[f"velocity_{c}"] * vol).fillna(0).sum()) == pytest.approx(
+        assert float((one["momentum_density"].sel(component=c) * vol).sum()) == pytest.approx(
             mv[:, a].sum(), rel=1e-9, abs=1e-12 * np.abs(mv).sum())
     # bridges per particle: mean wet coordination number over all particles = 2 × bridges / N
     n_pp_bridges = len(sim.bridges()[0])

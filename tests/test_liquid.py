@@ -98,7 +98,6 @@ def test_many_contacts_in_one_step_equal_split():
 
 def shaken_wet_scene(dialect="wetdem", n=250, rules=None, threads=1):
     scene = random_box_scene(n=n, periodic=(True, True, False), phi=0.25, gravity=(0, 0, 0), threads=threads)
-    scene["particles"] = {k: v for k, v in scene["particles"].items() if v is not None}
     liquid = dict({"mode": "migration", "dialect": dialect, "water_content": 0.02, "max_bridge_volume": 4e-11},
                   **(rules or {}))
     scene["liquid"] = {k: v for k, v in liquid.items() if v is not None}

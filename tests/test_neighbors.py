@@ -8,7 +8,6 @@ from scenes import random_box_scene
 
 
 def scene_without_none(scene):
-    scene["particles"] = {k: v for k, v in scene["particles"].items() if v is not None}
     return scene
 
 

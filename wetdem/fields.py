@@ -29,6 +29,7 @@ writer); neither imports it. xarray is imported inside ``fields_dataset`` only: 
 this module (``check_fields_table``), and xarray takes about a second to import.
 """
 import math
+import os
 import time
 
 import numpy as np
@@ -37,7 +38,9 @@ from numba import njit
 from .analysis import band_mask, fit_band, study_bridge_volume
 from .errors import SceneError
 from .io.fields_file import write_fields
-from .state import NO_IMAGE, image_position
+from .contact_forces import pair_forces, wall_forces
+from .engine import FRICTION, TENSION
+from .state import NO_IMAGE, image_position, periodic_arrays
 
 CART, CYL = 0, 1
 CENTRE, GAUSSIAN, LUCY = 0, 1, 2
@@ -48,17 +51,32 @@ OPEN, MIRROR, PERIODIC = 0, 1, 2
 G_COORDS, G_METHOD, G_N, G_BLO, G_BHI, G_RES = 0, 1, 2, 5, 8, 11
 N_GI = 14
 # float grid parameters
-F_LO, F_H, F_WIDTH, F_CUT, F_PLO, F_PLEN = 0, 3, 6, 7, 8, 11
-N_GF = 14
+F_LO, F_H, F_WIDTH, F_CUT, F_PLO, F_PLEN, F_STEP = 0, 3, 6, 7, 8, 11, 14
+N_GF = 15
 
-# accumulator channels acc[bin, channel] (sums over snapshots of Σ_p q_p w_pb); the particle channels
-# are 0..N_CHANNELS-1, a pair bridge deposits BRIDGE alone (the last channel)
-VOLUME, MASS, NUMBER, MOM0, MOM1, MOM2, ANG_MOM, INERTIA, FILM, CONTACTS, BRIDGES, BRIDGE = range(12)
-N_CHANNELS = 12
+# accumulator channels acc[bin, channel] (sums over snapshots of Σ_p q_p w_pb). The particle channels are
+# 0..N_PARTICLE_CHANNELS-1; a pair bridge deposits BRIDGE alone at its contact point; the stress channels
+# (STRESS_CONTACT, STRESS_CAPILLARY) are deposited along the branch lines of pairs and wall contacts.
+# Tensors are six channels in the order of TENSOR_COMPONENTS: (00, 11, 22, 01, 02, 12) of the grid's axes.
+(VOLUME, MASS, NUMBER, MOM0, MOM1, MOM2, ANG_MOM, INERTIA, FILM, CONTACTS, BRIDGES, DIAMETER) = range(12)
+KINETIC = 12                # 6: Σ m v_a v_b
+FABRIC_CONTACT = 18         # 6: Σ over a particle's touching contacts of n_a n_b
+FABRIC_BRIDGE = 24          # 6: ... over its bridges
+BRIDGE = 30
+N_PARTICLE_CHANNELS = 31
+STRESS_CONTACT = 31         # 6: Σ f_a b_b over the branch line (elastic + dissipative + friction)
+STRESS_CAPILLARY = 37       # 6: the same for bridge forces
+N_CHANNELS = 43
+TENSOR_COMPONENTS = {"rz": ("rr", "pp", "zz", "rp", "rz", "pz"), "xz": ("xx", "yy", "zz", "xy", "xz", "yz"),
+                     "xyz": ("xx", "yy", "zz", "xy", "xz", "yz")}
 # the channels by name (FieldAccumulator.channels): MOM0..2 are the momentum components along the grid's
-# axes (r, phi, z on a cylindrical grid; x, y, z otherwise), ANG_MOM and INERTIA about the z axis
+# axes (r, phi, z on a cylindrical grid; x, y, z otherwise), ANG_MOM and INERTIA about the z axis; a tensor
+# channel block by its name with the suffix _0 .. _5
 CHANNEL_NAMES = ("volume", "mass", "number", "momentum_0", "momentum_1", "momentum_2", "angular_momentum",
-                 "inertia", "film", "contacts", "bridges", "bridge")
+                 "inertia", "film", "contacts", "bridges", "diameter") \
+    + tuple(f"kinetic_{c}" for c in range(6)) + tuple(f"fabric_contact_{c}" for c in range(6)) \
+    + tuple(f"fabric_bridge_{c}" for c in range(6)) + ("bridge",) \
+    + tuple(f"stress_contact_{c}" for c in range(6)) + tuple(f"stress_capillary_{c}" for c in range(6))
 N_CLASSES = 32          # contact-number classes 0..31 (31 counts "31 or more")
 
 GAUSS_CUT = 3.0         # Gaussian cut-off in standard deviations
@@ -242,41 +260,91 @@ def _centre_bin(u, gi, gf):
     return b
 
 
+@njit(cache=True, inline="always")
+def _frame(x, y, gi):
+    """(cos φ, sin φ) of the point's azimuth on a cylindrical grid (the r, φ axes there), (1, 0) otherwise."""
+    if gi[G_COORDS] == CYL:
+        rr = math.sqrt(x * x + y * y)
+        if rr > 0.0:
+            return x / rr, y / rr
+    return 1.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _put_tensor(vals, c0, c, s, xx, yy, zz, xy, xz, yz, scale):
+    """vals[c0:c0+6] = scale × the symmetric tensor (xx, yy, zz, xy, xz, yz) in the frame turned by the angle
+    of cosine c and sine s about z: (rr, pp, zz, rp, rz, pz) on a cylindrical grid (c, s of the azimuth)."""
+    vals[c0] = scale * (c * c * xx + 2.0 * c * s * xy + s * s * yy)
+    vals[c0 + 1] = scale * (s * s * xx - 2.0 * c * s * xy + c * c * yy)
+    vals[c0 + 2] = scale * zz
+    vals[c0 + 3] = scale * (c * s * (yy - xx) + (c * c - s * s) * xy)
+    vals[c0 + 4] = scale * (c * xz + s * yz)
+    vals[c0 + 5] = scale * (c * yz - s * xz)
+
+
+@njit(cache=True, inline="always")
+def _add_dyad(fab, i, c0, n0, n1, n2):
+    """fab[i, c0:c0+6] += the dyad n n (xx, yy, zz, xy, xz, yz)."""
+    fab[i, c0] += n0 * n0
+    fab[i, c0 + 1] += n1 * n1
+    fab[i, c0 + 2] += n2 * n2
+    fab[i, c0 + 3] += n0 * n1
+    fab[i, c0 + 4] += n0 * n2
+    fab[i, c0 + 5] += n1 * n2
+
+
 @njit(cache=True)
 def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, image, touch, bridge,
-               rotation, shift, gi, gf, acc, hist, zc, bc, vals, u, kfirst, kcount, kidx, axw, wbin):
-    """Add one snapshot to the accumulators.
+               rotation, shift, gi, gf, acc, hist, zc, bc, fab, vals, u, kfirst, kcount, kidx, axw, wbin):
+    """Add one snapshot's particle channels to the accumulators.
 
     Particles with inv_mass = 0 (fixed, rough-wall particles) are left out; a moving particle's contact
-    and bridge counts include its pairs with fixed particles. Pair bridges (with at least one moving
-    particle) put their liquid at the contact point x_i + n (r_i + s/2) (n the unit vector from i to j's
-    image, s the surface gap); particle-wall bridges count with the particle. ``hist[bin, Z]`` counts the
-    moving particles of contact number Z by the bin of their centre (for P(Z)).
+    and bridge counts and fabric include its pairs with fixed particles. Pair bridges (with at least one
+    moving particle) put their liquid at the contact point x_i + n (r_i + s/2) (n the unit vector from i to
+    j's image, s the surface gap); particle-wall bridges count with the particle. ``hist[bin, Z]`` counts
+    the moving particles of contact number Z by the bin of their centre (for P(Z)). ``fab`` (n, 12) is
+    scratch for each particle's Σ n n over its contacts and its bridges (cartesian).
     """
     n = radius.shape[0]
     for i in range(n):
         zc[i] = 0
         bc[i] = 0
+        for c in range(12):
+            fab[i, c] = 0.0
     wet = bridge.shape[0] > 0
     for i in range(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         ri = radius[i]
         for k in range(start[i], start[i + 1]):
+            bridged = wet and bridge[k] > 0.0
+            if not touch[k] and not bridged:
+                continue
             j = partner[k]
-            if touch[k]:
-                zc[i] += 1
-                zc[j] += 1
-            if not wet or bridge[k] <= 0.0:
-                continue
-            bc[i] += 1
-            bc[j] += 1
-            if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
-                continue
             xj, yj, zj = image_position(pos, j, image[k], shift, rotation)
             dx, dy, dz = xj - xi, yj - yi, zj - zi
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            t = (ri + 0.5 * (dist - ri - radius[j])) / dist if dist > 0.0 else 0.0
-            _to_grid(xi + t * dx, yi + t * dy, zi + t * dz, gi, gf, u)
+            if dist == 0.0:
+                continue
+            n0, n1, n2 = dx / dist, dy / dist, dz / dist
+            m0, m1 = n0, n1                     # n in j's own frame (turned back across a sector seam)
+            if shift is not None and image[k] != NO_IMAGE:
+                cr, sr = rotation[image[k], 0], rotation[image[k], 1]
+                m0, m1 = cr * n0 + sr * n1, cr * n1 - sr * n0
+            if touch[k]:
+                zc[i] += 1
+                zc[j] += 1
+                _add_dyad(fab, i, 0, n0, n1, n2)
+                _add_dyad(fab, j, 0, m0, m1, n2)
+            if not bridged:
+                continue
+            bc[i] += 1
+            bc[j] += 1
+            _add_dyad(fab, i, 6, n0, n1, n2)
+            _add_dyad(fab, j, 6, m0, m1, n2)
+            if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
+                continue
+            t = ri + 0.5 * (dist - ri - radius[j])
+            _to_grid(xi + t * n0, yi + t * n1, zi + t * n2, gi, gf, u)
             _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
             vals[BRIDGE] = bridge[k]
             _add(vals, BRIDGE, BRIDGE + 1, kcount, kidx, wbin, gi, acc)
@@ -292,33 +360,99 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
         vals[VOLUME] = 4.0 / 3.0 * math.pi * radius[i] ** 3
         vals[MASS] = m
         vals[NUMBER] = 1.0
-        if cyl:
-            rr = math.sqrt(r2)
-            if rr > 0.0:
-                vals[MOM0] = m * (x * vx + y * vy) / rr
-                vals[MOM1] = m * (x * vy - y * vx) / rr
-            else:
-                vals[MOM0] = 0.0
-                vals[MOM1] = 0.0
-        else:
-            vals[MOM0] = m * vx
-            vals[MOM1] = m * vy
+        c, s = _frame(x, y, gi)
+        v0, v1 = c * vx + s * vy, c * vy - s * vx
+        if cyl and r2 == 0.0:
+            v0, v1 = 0.0, 0.0                   # on the axis: no radial or azimuthal component
+        vals[MOM0] = m * v0
+        vals[MOM1] = m * v1
         vals[MOM2] = m * vz
         vals[ANG_MOM] = m * (x * vy - y * vx)
         vals[INERTIA] = m * r2
         vals[FILM] = film[i]
         vals[CONTACTS] = zc[i]
         vals[BRIDGES] = bc[i]
+        vals[DIAMETER] = 2.0 * radius[i]
+        _put_tensor(vals, KINETIC, 1.0, 0.0, v0 * v0, v1 * v1, vz * vz, v0 * v1, v0 * vz, v1 * vz, m)
+        _put_tensor(vals, FABRIC_CONTACT, c, s, fab[i, 0], fab[i, 1], fab[i, 2], fab[i, 3], fab[i, 4], fab[i, 5],
+                    1.0)
+        _put_tensor(vals, FABRIC_BRIDGE, c, s, fab[i, 6], fab[i, 7], fab[i, 8], fab[i, 9], fab[i, 10], fab[i, 11],
+                    1.0)
         wb = 0.0
         for w in range(n_walls):
             wb += wall_bridge[i, w]
         vals[BRIDGE] = wb
         _to_grid(x, y, pos[i, 2], gi, gf, u)
         _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
-        _add(vals, 0, N_CHANNELS, kcount, kidx, wbin, gi, acc)
+        _add(vals, 0, N_PARTICLE_CHANNELS, kcount, kidx, wbin, gi, acc)
         b = _centre_bin(u, gi, gf)
         if b >= 0:
             hist[b, min(zc[i], hist.shape[1] - 1)] += 1
+
+
+@njit(cache=True, inline="always")
+def _add_line(ax, ay, az, bx, by, bz, fx, fy, fz, c0, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
+    """Deposit the dyad f ⊗ b (b = the branch, from the point a to a + b) along the line from a to a + b:
+    ∫₀¹ W(x − a − t b) dt by the midpoint rule with points at most F_STEP apart (FieldGrid.line_step; the
+    weights of every point sum to 1, so the line's total is exact), into channels c0..c0+5."""
+    length = math.sqrt(bx * bx + by * by + bz * bz)
+    n_points = 1 + int(length / gf[F_STEP])
+    xx, yy, zz = fx * bx, fy * by, fz * bz
+    xy, xz, yz = 0.5 * (fx * by + fy * bx), 0.5 * (fx * bz + fz * bx), 0.5 * (fy * bz + fz * by)
+    scale = 1.0 / n_points
+    for m in range(n_points):
+        t = (m + 0.5) * scale
+        x, y, z = ax + t * bx, ay + t * by, az + t * bz
+        c, s = _frame(x, y, gi)
+        _put_tensor(vals, c0, c, s, xx, yy, zz, xy, xz, yz, scale)
+        _to_grid(x, y, z, gi, gf, u)
+        _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
+        _add(vals, c0, c0 + 6, kcount, kidx, wbin, gi, acc)
+
+
+@njit(cache=True)
+def accumulate_stress(pos, inv_mass, start, partner, image, contact, capillary, wall_contact, wall_capillary,
+                      wall_branch, rotation, shift, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
+    """Add one snapshot's contact and capillary stress (Weinhart et al. 2012, eq. 27: the line-integral kernel):
+
+        σ^c(x) = Σ_pairs f_ij ⊗ r_ij ∫₀¹ W(x − x_j − t r_ij) dt + Σ_walls f_iw ⊗ (x_i − x_c) ∫₀¹ W(x − x_c − t (x_i − x_c)) dt,
+
+    f_ij the force on i from j (``contact``/``capillary`` (n_pairs, 3), wetdem.contact_forces), r_ij = x_i − x_j'
+    with j's periodic image, x_c a wall contact point; compressive stress positive. A pair of two fixed
+    particles is left out; a pair with one, and a fixed particle's wall contacts, count (the rough wall's
+    load). Only the symmetric part of f ⊗ r is kept."""
+    for i in range(start.shape[0] - 1):
+        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        for k in range(start[i], start[i + 1]):
+            j = partner[k]
+            if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
+                continue
+            f0, f1, f2 = contact[k, 0], contact[k, 1], contact[k, 2]
+            g0, g1, g2 = capillary[k, 0], capillary[k, 1], capillary[k, 2]
+            if f0 == 0.0 and f1 == 0.0 and f2 == 0.0 and g0 == 0.0 and g1 == 0.0 and g2 == 0.0:
+                continue
+            xj, yj, zj = image_position(pos, j, image[k], shift, rotation)
+            bx, by, bz = xi - xj, yi - yj, zi - zj
+            if f0 != 0.0 or f1 != 0.0 or f2 != 0.0:
+                _add_line(xj, yj, zj, bx, by, bz, f0, f1, f2, STRESS_CONTACT, gi, gf, acc, vals, u, kfirst, kcount,
+                          kidx, axw, wbin)
+            if g0 != 0.0 or g1 != 0.0 or g2 != 0.0:
+                _add_line(xj, yj, zj, bx, by, bz, g0, g1, g2, STRESS_CAPILLARY, gi, gf, acc, vals, u, kfirst, kcount,
+                          kidx, axw, wbin)
+    for i in range(wall_branch.shape[0]):
+        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        for w in range(wall_branch.shape[1]):
+            bx, by, bz = wall_branch[i, w, 0], wall_branch[i, w, 1], wall_branch[i, w, 2]
+            if bx == 0.0 and by == 0.0 and bz == 0.0:
+                continue
+            f0, f1, f2 = wall_contact[i, w, 0], wall_contact[i, w, 1], wall_contact[i, w, 2]
+            if f0 != 0.0 or f1 != 0.0 or f2 != 0.0:
+                _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, f0, f1, f2, STRESS_CONTACT, gi, gf, acc, vals, u,
+                          kfirst, kcount, kidx, axw, wbin)
+            g0, g1, g2 = wall_capillary[i, w, 0], wall_capillary[i, w, 1], wall_capillary[i, w, 2]
+            if g0 != 0.0 or g1 != 0.0 or g2 != 0.0:
+                _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, g0, g1, g2, STRESS_CAPILLARY, gi, gf, acc, vals, u,
+                          kfirst, kcount, kidx, axw, wbin)
 
 
 # ---- the grid -----------------------------------------------------------------------------------------
@@ -366,9 +500,17 @@ class FieldGrid:
         gf[F_CUT] = self.cutoff
         gf[F_PLO:F_PLO + 3] = lower
         gf[F_PLEN:F_PLEN + 3] = length
+        gf[F_STEP] = self.line_step()
         self.gi, self.gf = gi, gf
         self.kmax = np.array([int(math.ceil(2.0 * self.cutoff / self.h[a])) + 2 if self.resolved[a] and
                               method != "centre" else 1 for a in range(3)], np.int64)
+
+    def line_step(self):
+        """Spacing [m] of the points that sample a branch line (``_add_line``): 1/20 of the smallest resolved bin
+        for the centre kernel (its weights jump at bin edges), half the smaller of the bin and the kernel width
+        for a smooth kernel."""
+        h = float(self.h[self.resolved.astype(bool)].min())
+        return h / 20.0 if self.method == "centre" else 0.5 * min(h, self.width)
 
     @property
     def n_bins(self):
@@ -395,14 +537,20 @@ class FieldGrid:
 
 
 class FieldAccumulator:
-    """Accumulator arrays of one grid (allocated once) and the compiled call that adds a snapshot."""
+    """Accumulator arrays of one grid (allocated once) and the compiled calls that add a snapshot.
 
-    def __init__(self, grid, n_particles):
+    ``windows`` time windows each have their own sums: ``acc`` (windows, bins, N_CHANNELS), ``hist``
+    (windows, bins, N_CLASSES), ``n_snapshots`` (windows,); a snapshot goes to the window it is added to,
+    and the whole run's average is over all of them (``window=None``)."""
+
+    def __init__(self, grid, n_particles, windows=1):
         self.grid = grid
-        self.acc = np.zeros((grid.n_bins, N_CHANNELS))
-        self.hist = np.zeros((grid.n_bins, N_CLASSES), np.int64)
+        self.acc = np.zeros((windows, grid.n_bins, N_CHANNELS))
+        self.hist = np.zeros((windows, grid.n_bins, N_CLASSES), np.int64)
+        self.n_snapshots = np.zeros(windows, np.int64)
         self.zc = np.zeros(n_particles, np.int32)
         self.bc = np.zeros(n_particles, np.int32)
+        self._fab = np.zeros((n_particles, 12))
         self._vals = np.zeros(N_CHANNELS)
         self._u = np.zeros(3)
         self._kfirst = np.zeros(3, np.int64)
@@ -414,11 +562,22 @@ class FieldAccumulator:
         self._walls0 = np.zeros((n_particles, 0))
         self._empty_f = np.zeros(0)
         self._identity = (np.tile([1.0, 0.0], (27, 1)), np.zeros((27, 3)))
-        self.n_snapshots = 0
+        self._pair_f = (np.zeros((0, 3)), np.zeros((0, 3)))
+        self._wall_f = (np.zeros((n_particles, 0, 3)),) * 3
+
+    @property
+    def windows(self):
+        return self.acc.shape[0]
+
+    def _scratch(self):
+        return (self._vals, self._u, self._kfirst, self._kcount, self._kidx, self._axw, self._wbin)
 
     def add(self, pos, vel, radius, inv_mass, film=None, wall_bridge=None, start=None, partner=None, image=None,
-            touch=None, bridge=None, rotation=None, shift=None):
-        """Add one snapshot given as arrays (pairs as a half list in CSR form, as ``sim.NL``)."""
+            touch=None, bridge=None, rotation=None, shift=None, contact=None, capillary=None, wall_contact=None,
+            wall_capillary=None, wall_branch=None, window=0):
+        """Add one snapshot given as arrays (pairs as a half list in CSR form, as ``sim.NL``; the pairs' forces
+        on i ``contact``, ``capillary`` (n_pairs, 3) [N] and the walls' ``wall_contact``, ``wall_capillary``,
+        ``wall_branch`` (N, W, 3) as wetdem.contact_forces gives them: zero when not given)."""
         n = len(radius)
         if start is None:
             start = np.zeros(n + 1, np.int64)
@@ -427,43 +586,88 @@ class FieldAccumulator:
             image = np.full(len(partner), NO_IMAGE, np.int8)
         if touch is None:
             touch = np.zeros(len(partner), np.uint8)
-        accumulate(np.ascontiguousarray(pos, float), np.ascontiguousarray(vel, float), np.asarray(radius, float),
-                   np.asarray(inv_mass, float), self._film0 if film is None else np.asarray(film, float),
+        pos = np.ascontiguousarray(pos, float)
+        inv_mass = np.asarray(inv_mass, float)
+        start = np.asarray(start, np.int64)
+        rotation = self._identity[0] if rotation is None else rotation
+        shift = self._identity[1] if shift is None else shift
+        acc, hist = self.acc[window], self.hist[window]
+        accumulate(pos, np.ascontiguousarray(vel, float), np.asarray(radius, float), inv_mass,
+                   self._film0 if film is None else np.asarray(film, float),
                    self._walls0 if wall_bridge is None else np.asarray(wall_bridge, float),
-                   np.asarray(start, np.int64), partner, image, touch,
-                   self._empty_f if bridge is None else np.asarray(bridge, float),
-                   self._identity[0] if rotation is None else rotation,
-                   self._identity[1] if shift is None else shift,
-                   self.grid.gi, self.grid.gf, self.acc, self.hist, self.zc, self.bc, self._vals, self._u,
-                   self._kfirst, self._kcount, self._kidx, self._axw, self._wbin)
-        self.n_snapshots += 1
+                   start, partner, image, touch, self._empty_f if bridge is None else np.asarray(bridge, float),
+                   rotation, shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab,
+                   *self._scratch())
+        n_pairs = int(start[-1])
+        zero_pairs, zero_walls = np.zeros((n_pairs, 3)), np.zeros((n, 0, 3))
 
-    def add_simulation(self, sim):
-        """Add the current state of a Simulation."""
+        def given(a, zero):
+            return zero if a is None else np.ascontiguousarray(a, float)
+        walls = [given(a, zero_walls) for a in (wall_contact, wall_capillary, wall_branch)]
+        accumulate_stress(pos, inv_mass, start, partner, image, given(contact, zero_pairs),
+                          given(capillary, zero_pairs), *walls, rotation, shift, self.grid.gi, self.grid.gf, acc,
+                          *self._scratch())
+        self.n_snapshots[window] += 1
+
+    def add_simulation(self, sim, window=0):
+        """Add the current state of a Simulation (its pair and wall forces from wetdem.contact_forces)."""
         P, NL = sim.P, sim.NL
         per = sim.periodic
         liquid = sim.liquid
+        rotation = self._identity[0] if per is None else per.rotation
+        shift = self._identity[1] if per is None else per.shift
+        acc, hist = self.acc[window], self.hist[window]
+        wall_bridge = self._walls0 if liquid is None else liquid.wall_bridge
         accumulate(P.pos, P.vel, P.radius, P.inv_mass, self._film0 if liquid is None else liquid.film,
-                   self._walls0 if liquid is None else liquid.wall_bridge, NL.start, NL.j, NL.image, NL.touch,
-                   NL.bridge if sim.wet else self._empty_f,
-                   self._identity[0] if per is None else per.rotation,
-                   self._identity[1] if per is None else per.shift,
-                   self.grid.gi, self.grid.gf, self.acc, self.hist, self.zc, self.bc, self._vals, self._u,
-                   self._kfirst, self._kcount, self._kidx, self._axw, self._wbin)
-        self.n_snapshots += 1
+                   wall_bridge, NL.start, NL.j, NL.image, NL.touch,
+                   NL.bridge if sim.wet else self._empty_f, rotation, shift,
+                   self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, *self._scratch())
+        contact, capillary, walls = self._forces(sim, wall_bridge)
+        accumulate_stress(P.pos, P.inv_mass, NL.start, NL.j, NL.image, contact, capillary, *walls, rotation, shift,
+                          self.grid.gi, self.grid.gf, acc, *self._scratch())
+        self.n_snapshots[window] += 1
 
-    def channel(self, c):
-        """Time average (per snapshot) of a channel, shaped (n0, n1, n2)."""
-        return self.acc[:, c].reshape(tuple(self.grid.bins)) / max(self.n_snapshots, 1)
+    def _forces(self, sim, wall_bridge):
+        """The simulation's pair and wall forces (wetdem.contact_forces) in scratch arrays reused between
+        snapshots (grown with the pair list)."""
+        P, NL = sim.P, sim.NL
+        if self._pair_f[0].shape[0] < NL.j.shape[0]:
+            self._pair_f = (np.zeros((NL.j.shape[0], 3)), np.zeros((NL.j.shape[0], 3)))
+        contact, capillary = self._pair_f
+        liquid = sim.liquid
+        lpar, lint = (None, None) if liquid is None else (liquid.lpar, liquid.lint)
+        tension, friction = sim.params[TENSION] != 0.0, sim.params[FRICTION] != 0.0
+        pair_forces(P.pos, P.vel, P.omega, P.radius, P.species, NL.start, NL.j, NL.image, NL.touch, NL.xi,
+                    NL.bridge if sim.wet else self._empty_f, sim.tables, tension, friction,
+                    *periodic_arrays(sim.periodic), lpar, lint, contact, capillary)
+        if sim.walls is None:
+            return contact, capillary, self._wall_f
+        if self._wall_f[0].shape[1] != sim.walls.kind.shape[0]:
+            self._wall_f = tuple(np.zeros((len(P.radius), sim.walls.kind.shape[0], 3)) for _ in range(3))
+        wall_forces(P.pos, P.vel, P.omega, P.radius, P.species, sim.walls, sim.tables, tension, friction,
+                    wall_bridge, lpar, lint, *self._wall_f)
+        return contact, capillary, self._wall_f
 
-    def channels(self):
-        """Every channel's time average by name (CHANNEL_NAMES), each shaped (n0, n1, n2)."""
-        return {name: self.channel(c) for c, name in enumerate(CHANNEL_NAMES)}
+    def _sums(self, window):
+        if window is None:
+            return self.acc.sum(axis=0), self.hist.sum(axis=0), int(self.n_snapshots.sum())
+        return self.acc[window], self.hist[window], int(self.n_snapshots[window])
 
-    def contact_histogram(self):
+    def samples(self, window=None):
+        """Snapshots added to ``window`` (None: all windows)."""
+        return self._sums(window)[2]
+
+    def channels(self, window=None):
+        """Every channel's time average (per snapshot) by name (CHANNEL_NAMES), each shaped (n0, n1, n2), over
+        one window or (None) over all."""
+        acc, _, count = self._sums(window)
+        shape = tuple(self.grid.bins)
+        return {name: acc[:, c].reshape(shape) / max(count, 1) for c, name in enumerate(CHANNEL_NAMES)}
+
+    def contact_histogram(self, window=None):
         """Counts of moving particles by bin of their centre and contact number Z, summed over the
         snapshots, shaped (n0, n1, n2, N_CLASSES)."""
-        return self.hist.reshape(tuple(self.grid.bins) + (N_CLASSES,))
+        return self._sums(window)[1].reshape(tuple(self.grid.bins) + (N_CLASSES,))
 
 
 # ---- the scene's [fields] table → a grid --------------------------------------------------------------
@@ -579,6 +783,12 @@ def check_grid_memory(grid, table):
                    table["width"])
 
 
+def windows_path(path):
+    """The time-window file written beside a fields file: DIR/fields.nc → DIR/fields_windows.nc."""
+    root, ext = os.path.splitext(path)
+    return f"{root}_windows{ext or '.nc'}"
+
+
 class FieldRecorder:
     """Observer that accumulates the fields every ``interval_steps`` steps inside a time window.
 
@@ -593,7 +803,7 @@ class FieldRecorder:
         table = sim.scene["fields"]
         duration = sim.scene["simulation"]["duration"] if duration is None else duration
         self.grid = grid if grid is not None else grid_for(sim)
-        self.acc = FieldAccumulator(self.grid, len(sim.P.radius))
+        self.acc = FieldAccumulator(self.grid, len(sim.P.radius), table["windows"])
         interval = table["interval"]
         if interval == "auto":
             interval = min(AUTO_INTERVAL_CONTACT_TIMES * sim.contact_time, sim.scene["simulation"]["output_interval"])
@@ -603,6 +813,10 @@ class FieldRecorder:
         self.t_start = t0 + (0.5 * duration if table["start"] == "auto" else table["start"])
         self.t_end = t0 + (duration if table["end"] == "auto" else table["end"])
         self.omega = float(sim.cell_angular_velocity)
+        self.mask = {"mask_solid_fraction": table["mask_solid_fraction"], "mask_samples": table["mask_samples"]}
+        wet = sim.scene["liquid"]["mode"] != "none"
+        self.liquid = {"surface_tension": sim.scene["liquid"]["surface_tension"] if wet else 0.0,
+                       "contact_angle": math.radians(sim.scene["liquid"]["contact_angle_deg"])}
         self.scene_toml = sim.scene.to_toml()
         self.bridge_volume = study_bridge_volume(sim.scene, sim.P.radius[sim.P.inv_mass > 0]) \
             if bridge_volume is None else float(bridge_volume)
@@ -620,9 +834,14 @@ class FieldRecorder:
             return
         self.snapshot(sim)
 
+    def window_of(self, t):
+        """The time window (0 .. windows − 1) that a snapshot at simulated time t [s] belongs to."""
+        length = (self.t_end - self.t_start) / self.acc.windows
+        return min(self.acc.windows - 1, max(0, int(math.floor((t - self.t_start) / length + 1e-9))))
+
     def snapshot(self, sim):
         t0 = time.perf_counter()
-        self.acc.add_simulation(sim)
+        self.acc.add_simulation(sim, self.window_of(sim.time))
         self.elapsed += time.perf_counter() - t0
         self._last = sim.step_count
         self.times.append(sim.time)
@@ -639,20 +858,46 @@ class FieldRecorder:
 
     def finish(self, sim):
         """At the end of a run: when the window held no cadence step, use the final state."""
-        if self.acc.n_snapshots == 0:
+        if self.acc.samples() == 0:
             self.snapshot(sim)
 
-    def dataset(self):
-        """The fields as a Dataset (``fields_dataset``)."""
-        n = max(self.acc.n_snapshots, 1)
-        return fields_dataset(self.grid, self.acc, omega=self.omega, t_start=self.t_start, t_end=self.t_end,
+    def dataset(self, window=None):
+        """The fields as a Dataset (``fields_dataset``) over the whole window or one time window."""
+        n = max(self.acc.samples(), 1)
+        t_start, t_end = self.t_start, self.t_end
+        if window is not None:
+            length = (self.t_end - self.t_start) / self.acc.windows
+            t_start, t_end = self.t_start + window * length, self.t_start + (window + 1) * length
+        return fields_dataset(self.grid, self.acc, omega=self.omega, t_start=t_start, t_end=t_end,
                               interval=self.interval_steps * self.dt, bridge_volume=self.bridge_volume,
                               liquid_total=self.liquid_total / n, liquid_fixed=self.liquid_fixed / n,
-                              scene=self.scene_toml)
+                              scene=self.scene_toml, window=window, **self.mask, **self.liquid)
+
+    def windows_dataset(self):
+        """The fields of every time window along a ``time`` dimension (with ``time_bounds``): what
+        fields_windows.nc holds; None with one window."""
+        import xarray as xr
+
+        if self.acc.windows == 1:
+            return None
+        parts = [self.dataset(w) for w in range(self.acc.windows)]
+        fixed = {"bin_volume"} | {name for name in parts[0].data_vars if name.endswith("_bounds")} - {"time_bounds"}
+        ds = xr.concat(parts, dim="time", data_vars=[n for n in parts[0].data_vars if n not in fixed],
+                       coords="minimal", compat="override", combine_attrs="override")
+        length = (self.t_end - self.t_start) / self.acc.windows
+        ds.attrs.update(averaging_window=f"{self.acc.windows} windows of {length:.6g} s from {self.t_start:.6g} s "
+                        f"to {self.t_end:.6g} s", n_snapshots=self.acc.samples())
+        return ds
 
     def write(self, path):
-        """Write the fields to ``path`` (fields.nc)."""
-        write_fields(self.dataset(), path)
+        """Write the fields to ``path`` (fields.nc) and, with time windows, fields_windows.nc beside it;
+        returns the whole window's Dataset."""
+        ds = self.dataset()
+        write_fields(ds, path)
+        windows = self.windows_dataset()
+        if windows is not None:
+            write_fields(windows, windows_path(path))
+        return ds
 
 
 # ---- the fields as a Dataset (fields.nc) --------------------------------------------------------------
@@ -665,66 +910,171 @@ def _ratio(a, b):
         return np.where(b > 0, a / np.where(b > 0, b, 1.0), np.nan)
 
 
+def _gradient(values, x, axis):
+    """∂values/∂x along ``axis`` on bin centres x (central differences, one-sided at the ends; NaN where a
+    neighbour is NaN; 0 along an axis of one bin)."""
+    if values.shape[axis] < 2:
+        return np.zeros_like(values)
+    return np.gradient(values, x, axis=axis)
+
+
 def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, bridge_volume=0.0,
-                   liquid_total=0.0, liquid_fixed=0.0, scene=""):
-    """The fields of a FieldGrid and its FieldAccumulator (its named channels and contact histogram) as a
-    Dataset, what fields.nc holds; on a cylindrical grid with ``omega`` the shear band of
-    wetdem.analysis.fit_band (band_centre, band_width, and P(Z) in and outside it).
+                   liquid_total=0.0, liquid_fixed=0.0, scene="", window=None, mask_solid_fraction=0.0,
+                   mask_samples=0.0, surface_tension=0.0, contact_angle=0.0):
+    """The fields of a FieldGrid and its FieldAccumulator (its named channels and contact histogram, over
+    time window ``window`` or, None, over all) as a Dataset, what fields.nc holds; on a cylindrical grid with
+    ``omega`` the shear band of wetdem.analysis.fit_band (band_centre, band_width, and P(Z) in and outside it).
 
     ``omega``: the cell's rotation rate Ω [rad/s] (0: no omega_ratio); ``t_start``, ``t_end``,
     ``interval`` [s]: the averaging window and the snapshot interval; ``bridge_volume`` [m³]: the study
     coordinate; ``liquid_total``, ``liquid_fixed`` [m³]: the simulation's total liquid and the part on
-    fixed particles (means over the snapshots); ``scene``: the resolved scene as TOML text."""
+    fixed particles (means over the snapshots); ``scene``: the resolved scene as TOML text;
+    ``mask_solid_fraction`` [1], ``mask_samples`` [1]: the mask rule (the per-particle ratios are NaN in a
+    bin whose solid fraction or particle samples are below them); ``surface_tension`` [N/m] and
+    ``contact_angle`` [rad]: the liquid's, for the cohesion number (none when the surface tension is 0)."""
     import xarray as xr        # here, not at the top: see the module docstring
 
     names = grid.axis_names
     keep = [a for a in range(3) if grid.coordinates == "xyz" or a != 1]
     dims = ("bridge_volume",) + tuple(names[a] for a in keep)
+    cyl = grid.coordinates == "rz"
 
     def squeeze(arr3):
-        arr = arr3 if grid.coordinates == "xyz" else arr3[:, 0, :]
+        arr = arr3 if grid.coordinates == "xyz" else arr3[..., 0, :]
         return arr[None, ...]
 
-    ch = {name: squeeze(values) for name, values in acc.channels().items()}
+    n_snapshots = acc.samples(window)
+    ch = {name: squeeze(values) for name, values in acc.channels(window).items()}
     vol = squeeze(grid.bin_volume())
-    window = f"{t_start:.6g} s to {t_end:.6g} s, {acc.n_snapshots} snapshots every {interval:.4g} s"
-    averaged = "phi: mean" if grid.coordinates == "rz" else ("y: mean" if grid.coordinates == "xz" else "")
+    window_text = f"{t_start:.6g} s to {t_end:.6g} s, {n_snapshots} snapshots every {interval:.4g} s"
+    averaged = "phi: mean" if cyl else ("y: mean" if grid.coordinates == "xz" else "")
     cell_methods = f"time: mean (interval: {interval:.4g} s) {averaged}".strip()
     data = {}
+    labels = TENSOR_COMPONENTS[grid.coordinates]
+    tdims = (dims[0], "tensor_component") + dims[1:]
+    vdims = (dims[0], "component") + dims[1:]
 
-    def put(name, values, units, long_name, field=True, **extra):
+    def put(name, values, units, long_name, field=True, shape=dims, **extra):
         attrs = {"units": units, "long_name": long_name}
         if field:
             attrs["cell_methods"] = cell_methods
         attrs.update(extra)
-        data[name] = (dims, values, attrs)
+        data[name] = (shape, values, attrs)
 
-    put("solid_fraction", ch["volume"] / vol, "1", "solid volume fraction (particle volume per bin volume)")
+    def tensor(name):
+        return np.stack([ch[f"{name}_{c}"] for c in range(6)], axis=1)
+
+    count = ch["number"] * n_snapshots
+    solid = ch["volume"] / vol
+    valid = (solid >= mask_solid_fraction) & (count >= mask_samples) & (count > 0)
+    mask_rule = (f"NaN where solid_fraction < {mask_solid_fraction:g} or particle_count < {mask_samples:g} "
+                 "(fields.mask_solid_fraction, fields.mask_samples)")
+
+    def masked(values):
+        return np.where(valid if values.ndim == len(dims) else valid[:, None], values, np.nan)
+
+    def ratio(name, values, units, long_name, shape=dims):
+        put(name, masked(values), units, long_name, shape=shape, comment=mask_rule)
+
+    put("particle_count", count, "1", "particle samples in the bin: the kernel weights of the moving particles "
+        "summed over the snapshots", field=False)
+    put("mask", valid.astype(np.int8), "1", "1 where the per-particle ratios are defined (" + mask_rule + ")",
+        field=False, flag_values=np.array([0, 1], np.int8), flag_meanings="masked valid")
+    put("solid_fraction", solid, "1", "solid volume fraction (particle volume per bin volume)")
     put("mass_density", ch["mass"] / vol, "kg m-3", "bulk mass density of the particles")
     put("number_density", ch["number"] / vol, "m-3", "particle number density")
-    comps = ("r", "phi", "z") if grid.coordinates == "rz" else ("x", "y", "z")
-    for a, comp in enumerate(comps):
-        put(f"velocity_{comp}", _ratio(ch[f"momentum_{a}"], ch["mass"]), "m s-1",
-            f"{comp} component of the mass-weighted mean particle velocity (momentum / mass)")
-    if grid.coordinates == "rz":
+    comps = ("r", "phi", "z") if cyl else ("x", "y", "z")
+    mom = np.stack([ch[f"momentum_{a}"] for a in range(3)], axis=1)
+    put("momentum_density", mom / vol[:, None], "kg m-2 s-1", "momentum density sum m v W, components "
+        + ", ".join(comps), shape=vdims)
+    velocity = _ratio(mom, ch["mass"][:, None])
+    ratio("velocity", velocity, "m s-1", "mass-weighted mean particle velocity (momentum / mass), components "
+          + ", ".join(comps), shape=vdims)
+    if cyl:
         spin = _ratio(ch["angular_momentum"], ch["inertia"])
-        put("angular_velocity", spin, "rad s-1",
-            "angular velocity about the z axis, omega = sum m (x v_y - y v_x) / sum m (x^2 + y^2)")
+        ratio("angular_velocity", spin, "rad s-1",
+              "angular velocity about the z axis, omega = sum m (x v_y - y v_x) / sum m (x^2 + y^2)")
         if omega != 0.0:
-            put("omega_ratio", spin / omega, "1", "angular velocity over the cell's rotation rate, omega/Omega")
+            ratio("omega_ratio", spin / omega, "1", "angular velocity over the cell's rotation rate, omega/Omega")
+    # kinetic stress: <sum m v v w>/V - rho V V (velocity fluctuations about the bin's mean, in space and time)
+    moving = ch["mass"] > 0
+    mean_flow = np.where(moving[:, None], velocity, 0.0)
+    pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+    reynolds = np.stack([mom[:, a] * mean_flow[:, b] for a, b in pairs], axis=1)
+    kinetic = (tensor("kinetic") - reynolds) / vol[:, None]
+    contact = tensor("stress_contact") / vol[:, None]
+    capillary = tensor("stress_capillary") / vol[:, None]
+    total = kinetic + contact + capillary
+    stress_note = ("compressive stress positive; components " + ", ".join(labels) + " (symmetric part)")
+    put("stress_kinetic", kinetic, "Pa", "kinetic stress sum m v' v' W (v' the velocity less the bin's mean)",
+        shape=tdims, comment=stress_note)
+    put("stress_contact", contact, "Pa", "contact stress of the elastic, dissipative and friction forces "
+        "(line-integral kernel between the centres, and to the contact point of a wall)", shape=tdims,
+        comment=stress_note)
+    put("stress_capillary", capillary, "Pa", "capillary stress of the bridge forces (line-integral kernel)",
+        shape=tdims, comment=stress_note)
+    put("stress", total, "Pa", "total stress: kinetic + contact + capillary", shape=tdims, comment=stress_note)
+    temperature = _ratio(kinetic[:, 0] + kinetic[:, 1] + kinetic[:, 2], 3.0 * ch["mass"] / vol)
+    ratio("granular_temperature", temperature, "m2 s-2", "granular temperature T = tr(stress_kinetic) / (3 rho)")
+    pressure = (total[:, 0] + total[:, 1] + total[:, 2]) / 3.0
+    put("pressure", pressure, "Pa", "pressure P = tr(stress) / 3 (compressive positive)")
+    if cyl:
+        tau = np.hypot(total[:, 3], total[:, 5])
+        tau_text = "shear stress on the azimuthal flow, tau = sqrt(stress_rp^2 + stress_pz^2)"
+    else:
+        dev = total[:, :3] - pressure[:, None]
+        tau = np.sqrt(0.5 * (dev ** 2).sum(axis=1) + (total[:, 3:] ** 2).sum(axis=1))
+        tau_text = "shear stress tau = sqrt(J2), J2 the second invariant of the deviatoric stress"
+    put("shear_stress", tau, "Pa", tau_text)
+    positive = pressure > 0
+    ratio("friction_coefficient", np.where(positive, tau / np.where(positive, pressure, 1.0), np.nan), "1",
+          "effective friction coefficient mu = shear_stress / pressure")
+    centres = {a: grid.centres(a) for a in keep}
+    axis_of = {a: 1 + m for m, a in enumerate(keep)}        # array axis of grid axis a
+    if cyl:
+        spin_masked = masked(spin)
+        r = centres[0][None, :, None]
+        shear = np.hypot(r * _gradient(spin_masked, centres[0], 1), r * _gradient(spin_masked, centres[2], 2))
+        rate_text = "shear rate of the azimuthal flow, sqrt((r d omega/dr)^2 + (r d omega/dz)^2)"
+    else:
+        v = masked(velocity)
+        grad = np.zeros((3, 3) + v[:, 0].shape)
+        for a in keep:
+            for b in range(3):
+                grad[b, a] = _gradient(v[:, b], centres[a], axis_of[a])
+        strain = 0.5 * (grad + np.swapaxes(grad, 0, 1))
+        strain -= np.eye(3)[:, :, None, None, *([None] * (len(dims) - 2))] * (np.trace(strain) / 3.0)
+        shear = np.sqrt(2.0 * (strain ** 2).sum(axis=(0, 1)))
+        rate_text = "shear rate sqrt(2 D':D'), D' the deviatoric part of the symmetric velocity gradient"
+    put("shear_rate", shear, "s-1", rate_text + " (coarse-grained velocity, central differences)")
+    diameter = _ratio(ch["diameter"], ch["number"])
+    grain_density = _ratio(ch["mass"], ch["volume"])
+    root = np.sqrt(np.where(positive, pressure, np.nan) / grain_density)
+    ratio("inertial_number", shear * diameter / root, "1",
+          "inertial number I = shear_rate d / sqrt(P / rho_p), d the mean particle diameter, rho_p the particles' "
+          "density")
+    if surface_tension > 0.0:
+        ratio("cohesion_number", math.pi * surface_tension * math.cos(contact_angle) / (np.where(positive,
+              pressure, np.nan) * diameter), "1", "capillary cohesion number f_c / (P d^2), f_c = 2 pi gamma R cos "
+              "theta the largest bridge force between spheres of radius R = d/2")
+    fabric = np.stack([tensor("fabric_contact"), tensor("fabric_bridge")], axis=1) / np.where(
+        ch["number"] > 0, ch["number"], 1.0)[:, None, None]
+    ratio("fabric", fabric, "1", "fabric tensor: sum over a particle's touching contacts (pair = contact) or its "
+          "bridges (pair = bridge) of n n, averaged per particle (trace: the coordination number)",
+          shape=(dims[0], "pair", "tensor_component") + dims[1:])
     liquid = ch["film"] + ch["bridge"]
-    put("water_content", _ratio(liquid, ch["volume"]), "1",
-        "water content: film + bridge liquid volume per solid volume")
-    put("water_content_film", _ratio(ch["film"], ch["volume"]), "1", "film liquid volume per solid volume")
-    put("water_content_bridge", _ratio(ch["bridge"], ch["volume"]), "1",
-        "bridge liquid volume (at the contact points; particle-wall bridges with the particle) per solid volume")
+    ratio("water_content", _ratio(liquid, ch["volume"]), "1",
+          "water content: film + bridge liquid volume per solid volume")
+    ratio("water_content_film", _ratio(ch["film"], ch["volume"]), "1", "film liquid volume per solid volume")
+    ratio("water_content_bridge", _ratio(ch["bridge"], ch["volume"]), "1",
+          "bridge liquid volume (at the contact points; particle-wall bridges with the particle) per solid volume")
     put("liquid_volume", liquid, "m3", "film + bridge liquid volume in the bin")
     put("liquid_volume_film", ch["film"], "m3", "film liquid volume in the bin")
     put("liquid_volume_bridge", ch["bridge"], "m3", "bridge liquid volume in the bin")
-    put("coordination_number", _ratio(ch["contacts"], ch["number"]), "1",
-        "touching particle-particle contacts per particle")
-    put("wet_coordination_number", _ratio(ch["bridges"], ch["number"]), "1",
-        "particle-particle capillary bridges per particle (touching or separated)")
+    ratio("coordination_number", _ratio(ch["contacts"], ch["number"]), "1",
+          "touching particle-particle contacts per particle")
+    ratio("wet_coordination_number", _ratio(ch["bridges"], ch["number"]), "1",
+          "particle-particle capillary bridges per particle (touching or separated)")
 
     coords = {}
     for a in keep:
@@ -740,6 +1090,11 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     coords["bridge_volume"] = ("bridge_volume", [float(bridge_volume)],
                                {"units": "m3", "long_name": "study parameter: liquid per bridge (fixed mode) or "
                                 "mean initial liquid per particle (migration mode); 0 when dry"})
+    coords["component"] = ("component", np.array(comps, dtype=object), {"long_name": "vector component"})
+    coords["tensor_component"] = ("tensor_component", np.array(labels, dtype=object),
+                                  {"long_name": "tensor component (" + ("r, p = phi, z" if cyl else "x, y, z") + ")"})
+    coords["pair"] = ("pair", np.array(["contact", "bridge"], dtype=object),
+                      {"long_name": "pairs of the fabric: touching contacts, capillary bridges"})
     coords["contact_number"] = ("contact_number", np.arange(N_CLASSES),
                                 {"units": "1", "long_name": f"contact number Z (the last class counts Z >= "
                                  f"{N_CLASSES - 1})"})
@@ -750,7 +1105,7 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     data["time_bounds"] = (("bnds",), np.array([t_start, t_end], float), {})
 
     # contact-number probability, in and outside the shear band
-    hist = acc.contact_histogram()
+    hist = acc.contact_histogram(window)
     hist = hist if grid.coordinates == "xyz" else hist[:, 0, :, :]
     in_band = np.zeros(hist.shape[:-1], bool)
     outside = np.zeros(hist.shape[:-1], bool)
@@ -784,7 +1139,7 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
         kernel_width=grid.width, kernel_cutoff=grid.cutoff,
         edges=", ".join(f"{names[a]}: {BOUND_NAMES[int(bounds[a, 0])]}/{BOUND_NAMES[int(bounds[a, 1])]}"
                         for a in keep),
-        averaging_window=window, n_snapshots=acc.n_snapshots, snapshot_interval=float(interval),
+        averaging_window=window_text, n_snapshots=n_snapshots, snapshot_interval=float(interval),
         cell_angular_velocity=float(omega),
         liquid_total_mean=float(liquid_total),
         liquid_fixed_mean=float(liquid_fixed),

@@ -42,7 +42,7 @@ from .interrupt import Interrupted, signal_name, stopping
 ERROR_FILE = "error.txt"
 LOCK_FILE = ".wetdem.lock"
 PROBE = ".wetdem-write-test-"
-RUN_FILES = ("fields.nc", "series.nc", "scene.toml", "checkpoint.npz", "settled.npz")   # and vtk/
+RUN_FILES = ("fields.nc", "fields_windows.nc", "series.nc", "scene.toml", "checkpoint.npz", "settled.npz")   # and vtk/
 VTK_FOLDER = "vtk"
 BYTES_PER_PARTICLE = 6000          # checkpoint + its temporary copy + settled.npz, about (measured ~1.5 kB each)
 SPARE_BYTES = 2 ** 20
@@ -553,6 +553,7 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
     except Interrupted as exc:
         raise _stopped(exc.signum, sim, out, recorders, meta, complete) from None
     written = ["series.nc", "scene.toml"] + (["fields.nc"] if fields is not None else []) \
+        + (["fields_windows.nc"] if fields is not None and fields.acc.windows > 1 else []) \
         + (["settled.npz"] if meta.get("settled") else []) \
         + (["checkpoint.npz"] if scene["output"]["checkpoint"] else []) \
         + (["vtk/"] if vtk is not None else [])

@@ -241,6 +241,14 @@ SCHEMA = Table({
                      "run's duration", "auto", low=0.0, auto=True),
         "end": Key("float", "s", "end of the averaging window, from the start of the run; auto = the end of the "
                    "run", "auto", positive=True, auto=True),
+        "windows": Key("int", doc="time windows: K > 1 also writes fields_windows.nc, the fields of K equal "
+                       "windows of [start, end] along a time dimension (fields.nc keeps the whole window)", default=1,
+                       low=1, high=10000),
+        "mask_solid_fraction": Key("float", "1", "the per-particle ratios (velocity, omega_ratio, water content, "
+                                   "coordination, fabric, friction coefficient, ...) are NaN in bins of a lower solid "
+                                   "fraction", 0.05, low=0.0, high=1.0),
+        "mask_samples": Key("float", "1", "... or of fewer particle samples (kernel weights of the moving particles "
+                            "summed over the snapshots: particle_count)", 10.0, low=0.0),
     }, "coarse-grained fields of wetdem run (fields.nc; docs/fields.md)"),
 })
 

@@ -32,7 +32,7 @@ from ..state import empty_neighbor_list
 from .state_file import state_arrays, validate_state, write_npz
 
 FORMAT = "wetdem-checkpoint"
-VERSION = 2                 # the recorders hold series.nc's bridge counts (bridges_formed, bridges_ruptured)
+VERSION = 3                 # the field recorder holds the stress and fabric channels and its time windows
 
 # derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
 _SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending"), "F": ("rows",)}

@@ -153,8 +153,7 @@ def _simulate(study, run, scene, folder, key):
     write_text(os.path.join(folder, "scene.toml"), toml)
     series.write(os.path.join(folder, "series.nc"), toml)
     fields.finish(sim)
-    ds = fields.dataset()
-    write_fields(ds, os.path.join(folder, "fields.nc"))
+    ds = fields.write(os.path.join(folder, "fields.nc"))
     if scene["output"]["checkpoint"]:
         save_state(os.path.join(folder, "checkpoint.npz"), sim)
     mode = run.get("mode") or ("migration" if scene["liquid"]["mode"] == "migration" else "fixed")

@@ -8,15 +8,15 @@ from ..fields import FieldAccumulator
 
 class LiquidWindows:
     """Observer: the fields' liquid, solid volume and contacts accumulated in consecutive time windows
-    (one FieldAccumulator per window on the run's grid), for water content in the band vs outside over
-    time."""
+    (one FieldAccumulator with a window each on the run's grid), for water content in the band vs outside
+    over time."""
 
     def __init__(self, sim, grid, duration, window, interval):
         self.interval_steps = max(1, round(interval / sim.dt))
         self.t0 = sim.time
         self.n = max(1, round(duration / window))
         self.window = duration / self.n
-        self.accs = [FieldAccumulator(grid, len(sim.P.radius)) for _ in range(self.n)]
+        self.acc = FieldAccumulator(grid, len(sim.P.radius), self.n)
         self._last = -1
 
     def __call__(self, sim):
@@ -24,12 +24,12 @@ class LiquidWindows:
             return
         self._last = sim.step_count
         k = min(self.n - 1, max(0, math.floor((sim.time - self.t0) / self.window + 1e-9)))
-        self.accs[k].add_simulation(sim)
+        self.acc.add_simulation(sim, k)
 
     def arrays(self):
         """(times, solid volume, liquid volume, contacts, particles), the last four shaped (window, r, z),
         per snapshot averages."""
-        chans = [acc.channels() for acc in self.accs]
+        chans = [self.acc.channels(k) for k in range(self.n)]
 
         def stack(name):
             return np.stack([ch[name][:, 0, :] for ch in chans])
