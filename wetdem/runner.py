@@ -1,8 +1,8 @@
 """``wetdem run`` and ``wetdem run --resume DIR``: a run that survives being killed.
 
 Order of work (docs/reliability.md):
-1. the scene is validated (every key; nothing is written before it passes); a scene file that is DIR's
-   own scene.toml is refused;
+1. the scene is validated (every key, and the optional libraries its outputs need; nothing is written
+   before it passes); a scene file that is DIR's own scene.toml is refused;
 2. DIR is probed without creating it: it (or, when it does not exist, its nearest existing parent) is
    writable and has enough free space for the checkpoints and outputs of this many particles (a clear
    error now, not after hours of work). An existing DIR is locked (DIR/.wetdem.lock, an exclusive flock
@@ -144,6 +144,14 @@ def remove_earlier_run(folder):
                 os.remove(os.path.join(vtk, name))
         if not os.listdir(vtk):
             os.rmdir(vtk)
+
+
+def require_libraries(scene):
+    """Before any work: SceneError naming the key when the scene's outputs need an optional library that
+    is not installed (VTK snapshots: the ``vtk`` extra)."""
+    if scene["output"]["vtk_interval"] > 0:
+        from .io.vtk import require_writer
+        require_writer("output.vtk_interval")
 
 
 def refuse_own_scene(scene_path, out):
@@ -345,6 +353,7 @@ def run_scene(scene_path, out, sets=None, duration=None, threads=None, quiet=Fal
 
     refuse_own_scene(scene_path, out)
     scene = load_scene(scene_path, sets)
+    require_libraries(scene)
     if duration is not None and not (np.isfinite(duration) and duration > 0):
         raise SceneError("--duration", "must be a positive number of seconds", duration)
     if threads is not None and threads < 0:
@@ -444,6 +453,7 @@ def _rebuild(out, threads, quiet):
     if start is not None and not os.path.isfile(os.path.join(out, start)):
         data["particles"]["start"] = os.path.abspath(path)   # the checkpoint supersedes the start state
     scene = load_scene(data, base_dir=out)
+    require_libraries(scene)
     probe_out(out)
     recorders = load_recorders(ckpt)
     if recorders is None:

@@ -216,7 +216,7 @@ SCHEMA = Table({
         "fields": Key("bool", doc="write fields.nc (coarse-grained fields, see [fields]) at the end of wetdem run",
                       default=True),
         "vtk_interval": Key("float", "s", "interval of VTK particle snapshots DIR/vtk/particles_NNNN.vtp for "
-                            "ParaView (0 = none)", 0.0, low=0.0),
+                            "ParaView (0 = none; needs the vtk extra: pip install -e \".[vtk]\")", 0.0, low=0.0),
     }),
     "fields": Table({
         "coordinates": Key("choice", doc="bins: rz (cylindrical, averaged over the azimuth), xz (averaged over y) "

@@ -1,4 +1,8 @@
-"""VTK particle snapshots for ParaView: XML PolyData (.vtp, ASCII), written with numpy alone.
+"""VTK particle snapshots for ParaView: XML PolyData (.vtp), binary appended data compressed with zlib,
+written by VTK's own vtkXMLPolyDataWriter (the optional ``vtk`` extra: ``pip install -e ".[vtk]"``).
+
+Writer: Kitware's ``vtk`` wheel, the maintained one that writes PolyData as raw appended and compressed
+data (meshio writes only .vtu, inline base64; pyevtk writes appended data uncompressed).
 
 Points are the particle centres in the user's numbering, each also a vertex cell, with point data
 ``id``, ``radius`` [m], ``velocity`` [m/s], ``angular_velocity`` [rad/s], ``film_volume`` [m³],
@@ -7,23 +11,29 @@ between its two centres, with cell data ``touch`` (1 in contact) and ``bridge_vo
 cells carry 0). A pair that meets through a periodic image (box wrap or sector seam) is left out: its
 line would cross the domain. In ParaView: Glyph (sphere, scale by ``radius``, factor 2) on the points;
 Extract Cells by Type (lines) or Threshold on ``bridge_volume`` for the bridges. A ``.pvd`` collection
-lists the snapshots with their times.
+(a few lines of XML, written here) lists the snapshots with their times.
 """
+import errno
 import os
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ..errors import SceneError
 from .atomic import TMP_PREFIX, atomic_path
 
 NO_IMAGE = 13
+INSTALL = 'pip install -e ".[vtk]" (or pip install vtk)'
+FIRST_VTK_ERROR = 20000            # vtkErrorCode: codes below are the system's errno
 
 
-def _array(name, values, fmt, kind, components=1):
-    values = np.asarray(values)
-    text = " ".join(fmt % v for v in values.ravel())
-    return (f'<DataArray type="{kind}" Name={quoteattr(name)} NumberOfComponents="{components}" '
-            f'format="ascii">{text}</DataArray>')
+def require_writer(key):
+    """SceneError naming ``key`` when the VTK library is not installed (wetdem run checks this before any
+    work when a scene asks for VTK output)."""
+    try:
+        import vtkmodules.vtkIOXML  # noqa: F401
+    except ImportError:
+        raise SceneError(key, f"VTK snapshots need the vtk package, which is not installed: {INSTALL}") from None
 
 
 def particle_arrays(sim):
@@ -39,49 +49,77 @@ def particle_arrays(sim):
     keep = ((touch == 1) | (bridge > 0.0)) & (NL.image[:n_pairs] == NO_IMAGE)
     pairs = np.stack([P.ids[i[keep]], P.ids[j[keep]]], axis=1)
     film = sim.liquid.film if sim.liquid is not None else np.zeros(n)
-    point = dict(id=P.ids[order], radius=P.radius[order], velocity=P.vel[order],
+    point = dict(id=P.ids[order].astype(np.int64), radius=P.radius[order], velocity=P.vel[order],
                  angular_velocity=P.omega[order], film_volume=np.asarray(film)[order],
-                 species=P.species[order], fixed=(P.inv_mass[order] == 0).astype(np.uint8))
+                 species=P.species[order].astype(np.int32), fixed=(P.inv_mass[order] == 0).astype(np.uint8))
     return P.pos[order], point, pairs, touch[keep], bridge[keep]
 
 
-def vtp_text(sim):
-    """The XML text of one .vtp snapshot of ``sim``."""
+def _cells(connectivity, size):
+    """A vtkCellArray of cells of ``size`` points each; ``connectivity`` (cells * size,) point indices."""
+    from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray
+    from vtkmodules.vtkCommonDataModel import vtkCellArray
+    cells = vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(np.arange(0, len(connectivity) + 1, size, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(np.asarray(connectivity, np.int64), deep=True))
+    return cells
+
+
+def _add(data, name, values):
+    """Add ``values`` (numpy, its dtype kept) to a vtkPointData or vtkCellData as the array ``name``."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    array = numpy_to_vtk(np.ascontiguousarray(values), deep=True)
+    array.SetName(name)
+    data.AddArray(array)
+
+
+def polydata(sim):
+    """The vtkPolyData of one snapshot of ``sim``: n points, n vertex cells, then the pair lines."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkPolyData
     pos, point, pairs, touch, bridge = particle_arrays(sim)
-    n, m = len(pos), len(pairs)
-    out = ['<?xml version="1.0"?>',
-           '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">',
-           '<PolyData>',
-           f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="{m}" NumberOfStrips="0" '
-           f'NumberOfPolys="0">',
-           '<PointData Scalars="radius" Vectors="velocity">',
-           _array("id", point["id"], "%d", "Int64"),
-           _array("radius", point["radius"], "%.17g", "Float64"),
-           _array("velocity", point["velocity"], "%.17g", "Float64", 3),
-           _array("angular_velocity", point["angular_velocity"], "%.17g", "Float64", 3),
-           _array("film_volume", point["film_volume"], "%.17g", "Float64"),
-           _array("species", point["species"], "%d", "Int32"),
-           _array("fixed", point["fixed"], "%d", "UInt8"),
-           '</PointData>',
-           '<CellData Scalars="bridge_volume">',
-           _array("touch", np.concatenate([np.zeros(n, np.uint8), touch]), "%d", "UInt8"),
-           _array("bridge_volume", np.concatenate([np.zeros(n), bridge]), "%.17g", "Float64"),
-           '</CellData>',
-           '<Points>', _array("Points", pos, "%.17g", "Float64", 3), '</Points>',
-           '<Verts>', _array("connectivity", np.arange(n), "%d", "Int64"),
-           _array("offsets", np.arange(1, n + 1), "%d", "Int64"), '</Verts>',
-           '<Lines>', _array("connectivity", pairs, "%d", "Int64"),
-           _array("offsets", 2 * np.arange(1, m + 1), "%d", "Int64"), '</Lines>',
-           '</Piece>', '</PolyData>', '</VTKFile>', '']
-    return "\n".join(out)
+    n = len(pos)
+    poly = vtkPolyData()
+    points = vtkPoints()
+    points.SetData(numpy_to_vtk(np.ascontiguousarray(pos), deep=True))
+    poly.SetPoints(points)
+    poly.SetVerts(_cells(np.arange(n), 1))
+    poly.SetLines(_cells(pairs.ravel(), 2))
+    for name, values in point.items():
+        _add(poly.GetPointData(), name, values)
+    poly.GetPointData().SetActiveScalars("radius")
+    poly.GetPointData().SetActiveVectors("velocity")
+    _add(poly.GetCellData(), "touch", np.concatenate([np.zeros(n, np.uint8), touch]))
+    _add(poly.GetCellData(), "bridge_volume", np.concatenate([np.zeros(n), bridge]))
+    poly.GetCellData().SetActiveScalars("bridge_volume")
+    return poly
 
 
 def write_vtp(path, sim):
-    """Write one particle snapshot of ``sim`` to ``path`` (.vtp), atomically."""
-    text = vtp_text(sim)
+    """Write one particle snapshot of ``sim`` to ``path`` (.vtp: binary, appended, zlib), atomically; a
+    failed write is an OSError naming ``path``."""
+    from vtkmodules.vtkCommonCore import vtkObject
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
+    writer = vtkXMLPolyDataWriter()
+    writer.SetInputData(polydata(sim))
+    writer.SetDataModeToAppended()
+    writer.EncodeAppendedDataOff()                # raw bytes, not base64
+    writer.SetCompressorTypeToZLib()
+    writer.SetHeaderTypeToUInt64()
     with atomic_path(path, ".vtp") as tmp:
-        with open(tmp, "w") as fh:
-            fh.write(text)
+        writer.SetFileName(tmp)
+        shown = vtkObject.GetGlobalWarningDisplay()
+        vtkObject.GlobalWarningDisplayOff()       # a failure is raised below, not printed by VTK
+        try:
+            written = writer.Write()
+        finally:
+            vtkObject.SetGlobalWarningDisplay(shown)
+        if not written:
+            code = writer.GetErrorCode()
+            if 0 < code < FIRST_VTK_ERROR:
+                raise OSError(code, os.strerror(code), path)
+            raise OSError(errno.EIO, f"vtkXMLPolyDataWriter failed (VTK error code {code})", path)
 
 
 def write_pvd(path, entries):
