@@ -1,4 +1,4 @@
-"""Command line: ``wetdem run | inspect | bench``.
+"""Command line: ``wetdem run | inspect | plot | bench | study``.
 
 Bad input ends with one line naming the key and a non-zero exit status, never a traceback.
 """
@@ -47,6 +47,13 @@ def cmd_inspect(args):
     return 0
 
 
+def cmd_plot(args):
+    from .plot import plot_file
+    for path in plot_file(args.file, out=args.out, overwrite=args.overwrite):
+        print(path)
+    return 0
+
+
 def cmd_bench(args):
     from .bench import main as bench_main
     return bench_main(args)
@@ -75,6 +82,13 @@ def build_parser():
     ins = sub.add_parser("inspect", help="summarise a wetdem netCDF file")
     ins.add_argument("file")
     ins.set_defaults(func=cmd_inspect)
+    plot = sub.add_parser("plot", help="the standard figures of a fields.nc or series.nc as PNG files (needs the "
+                          "plots extra)")
+    plot.add_argument("file")
+    plot.add_argument("--out", default=None, metavar="DIR", help="folder for the PNG files (default: the file's)")
+    plot.add_argument("--overwrite", action="store_true",
+                      help="also replace files of the figures' names that wetdem plot did not write")
+    plot.set_defaults(func=cmd_plot)
     bench = sub.add_parser("bench", help="throughput on settled packings (particle-steps/s)")
     bench.add_argument("--sizes", default="5000,20000,80000", help="particle counts, comma separated")
     bench.add_argument("--threads", default="1,2", help="thread counts, comma separated")
