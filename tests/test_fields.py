@@ -17,7 +17,7 @@ from wetdem.errors import SceneError
 from wetdem.fields import MIRROR, OPEN, PERIODIC, FieldAccumulator, FieldGrid, FieldRecorder, fields_dataset
 from wetdem.io.fields_file import write_fields
 
-from scenes import placed_scene
+from scenes import placed_scene, run_cli
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONTRACT = ("solid_fraction", "omega_ratio", "water_content", "water_content_film", "water_content_bridge",
@@ -510,3 +510,27 @@ def test_default_grid_of_the_split_bottom_cell():
     assert grid.width == pytest.approx(1.1e-3)                   # the mean radius of the moving particles
     assert grid.bounds[0].tolist() == [MIRROR, MIRROR] and grid.bounds[2].tolist() == [MIRROR, OPEN]
     assert float(grid.bin_volume().sum()) == pytest.approx(math.radians(30.0) / 2 * (0.11 ** 2 - 0.0147 ** 2) * top)
+
+
+def test_time_windows_split_the_whole_average(tmp_path):
+    """fields.windows = 3: fields_windows.nc holds three consecutive windows of [start, end] along ``time`` with
+    bounds; the snapshot-weighted mean of the windows' linear fields (liquid volume, momentum density, contact and
+    capillary stress) is the whole window of fields.nc, and each window's liquid is the simulation's total."""
+    out = tmp_path / "run"
+    rc, _, err = run_cli(["run", os.path.join(ROOT, "models", "box-wet.toml"), "--out", str(out), "--set",
+                          "particles.count=200", "--set", "simulation.duration=0.02", "--set", "fields.windows=3",
+                          "--set", "fields.interval=0.0005", "--quiet"])
+    assert rc == 0, err
+    with xr.open_dataset(out / "fields.nc") as whole, xr.open_dataset(out / "fields_windows.nc") as parts:
+        assert parts.sizes["time"] == 3
+        bounds = parts["time_bounds"].values
+        np.testing.assert_allclose(bounds[:, 0], [0.01, 0.01 + 0.01 / 3, 0.01 + 0.02 / 3], rtol=1e-12)
+        np.testing.assert_allclose(bounds[1:, 0], bounds[:-1, 1], rtol=1e-12)
+        np.testing.assert_allclose(parts["time"].values, bounds.mean(axis=1), rtol=1e-12)
+        assert int(parts["snapshot_count"].sum()) == whole.attrs["n_snapshots"] > 6
+        weights = parts["snapshot_count"] / parts["snapshot_count"].sum()
+        for name in ("liquid_volume", "momentum_density", "stress_contact", "stress_capillary"):
+            np.testing.assert_allclose((parts[name] * weights).sum("time").values, whole[name].values, rtol=1e-9,
+                                       atol=1e-12 * float(np.abs(whole[name]).max()))
+        total = float(whole.attrs["liquid_total_mean"])
+        np.testing.assert_allclose(parts["liquid_volume"].sum(dim=["x", "z"]).squeeze().values, total, rtol=1e-12)

@@ -43,7 +43,8 @@ def _cell(particle_count=False, pressure=False):
     """A synthetic rz fields Dataset of the split-bottom cell: 12 × 8 bins of 2 mm over r = 10..34 mm,
     z = 0..16 mm, packed (φ = 0.6) below z = 10 mm, the kernel's tail (φ = 0.01) in the bin row above,
     empty above that; ω/Ω an erf profile with R_c = 22 mm, W = 3 mm, the band fits the same at the
-    packed heights. ``particle_count``: the later format, fields NaN where the count is 0."""
+    packed heights. ``particle_count``: with the file's particle_count and mask (1 where φ ≥ 0.05 and at least 10
+    samples, docs/fields.md) and the per-particle ratios NaN where it is 0."""
     r_edges, z_edges = np.linspace(0.010, 0.034, 13), np.linspace(0.0, 0.016, 9)
     r, z = 0.5 * (r_edges[1:] + r_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
     packed = z < 0.010
@@ -54,13 +55,16 @@ def _cell(particle_count=False, pressure=False):
               "coordination_number": np.where(packed, 5.0, 1.0)[None, :].repeat(len(r), 0)}
     if pressure:
         fields["pressure"] = 2000.0 * 9.81 * 0.6 * np.clip(0.010 - z, 0, None)[None, :].repeat(len(r), 0)
+    valid = (phi >= 0.05) & (count >= 10)
     if particle_count:
-        fields = {name: np.where(count > 0, v, np.nan) for name, v in fields.items()}
+        fields = {name: v if name in ("solid_fraction", "pressure") else np.where(valid, v, np.nan)
+                  for name, v in fields.items()}
     units = {"pressure": "Pa"}
     data = {name: (("bridge_volume", "r", "z"), v[None], {"units": units.get(name, "1"), "long_name": name})
             for name, v in fields.items()}
     if particle_count:
         data["particle_count"] = (("bridge_volume", "r", "z"), count[None], {"units": "1"})
+        data["mask"] = (("bridge_volume", "r", "z"), valid[None].astype(np.int8), {"units": "1"})
     data["band_centre"] = (("bridge_volume", "z"), np.where(packed, 0.022, np.nan)[None], {"units": "m"})
     data["band_width"] = (("bridge_volume", "z"), np.where(packed, 0.003, np.nan)[None], {"units": "m"})
     zc = np.arange(32)
@@ -96,12 +100,12 @@ def test_filled_masks_the_bins_without_particles():
     assert np.all(keep[:, z < 0.010]) and not np.any(keep[:, z > 0.010])     # the tail row (φ = 0.01) too
 
 
-def test_filled_follows_the_files_particle_count():
+def test_filled_follows_the_files_mask():
     ds = _cell(particle_count=True).isel(bridge_volume=0)
     keep = plot.filled(ds).transpose("r", "z").values
     z = ds["z"].values
-    assert np.all(keep[:, z < 0.012]) and not np.any(keep[:, z > 0.012])     # the tail row has 2 samples
-    assert np.array_equal(keep, np.isfinite(ds["solid_fraction"].transpose("r", "z").values))
+    assert np.all(keep[:, z < 0.010]) and not np.any(keep[:, z > 0.010])     # the tail row has 2 samples
+    assert np.array_equal(keep, np.isfinite(ds["omega_ratio"].transpose("r", "z").values))
 
 
 # ---- the figures ----------------------------------------------------------------------------------------

@@ -391,23 +391,23 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
 
 
 @njit(cache=True, inline="always")
-def _add_line(ax, ay, az, bx, by, bz, fx, fy, fz, c0, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
-    """Deposit the dyad f ⊗ b (b = the branch, from the point a to a + b) along the line from a to a + b:
-    ∫₀¹ W(x − a − t b) dt by the midpoint rule with points at most F_STEP apart (FieldGrid.line_step; the
-    weights of every point sum to 1, so the line's total is exact), into channels c0..c0+5."""
+def _add_line(ax, ay, az, bx, by, bz, f, g, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
+    """Deposit the dyads f ⊗ b (into STRESS_CONTACT) and g ⊗ b (into STRESS_CAPILLARY), b the branch from the
+    point a to a + b, along the line: ∫₀¹ W(x − a − t b) dt by the midpoint rule with points at most F_STEP
+    apart (FieldGrid.line_step; the weights of every point sum to 1, so the line's total is exact)."""
     length = math.sqrt(bx * bx + by * by + bz * bz)
     n_points = 1 + int(length / gf[F_STEP])
-    xx, yy, zz = fx * bx, fy * by, fz * bz
-    xy, xz, yz = 0.5 * (fx * by + fy * bx), 0.5 * (fx * bz + fz * bx), 0.5 * (fy * bz + fz * by)
     scale = 1.0 / n_points
     for m in range(n_points):
         t = (m + 0.5) * scale
         x, y, z = ax + t * bx, ay + t * by, az + t * bz
         c, s = _frame(x, y, gi)
-        _put_tensor(vals, c0, c, s, xx, yy, zz, xy, xz, yz, scale)
+        for block, h in ((STRESS_CONTACT, f), (STRESS_CAPILLARY, g)):
+            _put_tensor(vals, block, c, s, h[0] * bx, h[1] * by, h[2] * bz, 0.5 * (h[0] * by + h[1] * bx),
+                        0.5 * (h[0] * bz + h[2] * bx), 0.5 * (h[1] * bz + h[2] * by), scale)
         _to_grid(x, y, z, gi, gf, u)
         _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
-        _add(vals, c0, c0 + 6, kcount, kidx, wbin, gi, acc)
+        _add(vals, STRESS_CONTACT, STRESS_CAPILLARY + 6, kcount, kidx, wbin, gi, acc)
 
 
 @njit(cache=True)
@@ -427,32 +427,20 @@ def accumulate_stress(pos, inv_mass, start, partner, image, contact, capillary, 
             j = partner[k]
             if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
                 continue
-            f0, f1, f2 = contact[k, 0], contact[k, 1], contact[k, 2]
-            g0, g1, g2 = capillary[k, 0], capillary[k, 1], capillary[k, 2]
-            if f0 == 0.0 and f1 == 0.0 and f2 == 0.0 and g0 == 0.0 and g1 == 0.0 and g2 == 0.0:
+            f, g = contact[k], capillary[k]
+            if f[0] == 0.0 and f[1] == 0.0 and f[2] == 0.0 and g[0] == 0.0 and g[1] == 0.0 and g[2] == 0.0:
                 continue
             xj, yj, zj = image_position(pos, j, image[k], shift, rotation)
-            bx, by, bz = xi - xj, yi - yj, zi - zj
-            if f0 != 0.0 or f1 != 0.0 or f2 != 0.0:
-                _add_line(xj, yj, zj, bx, by, bz, f0, f1, f2, STRESS_CONTACT, gi, gf, acc, vals, u, kfirst, kcount,
-                          kidx, axw, wbin)
-            if g0 != 0.0 or g1 != 0.0 or g2 != 0.0:
-                _add_line(xj, yj, zj, bx, by, bz, g0, g1, g2, STRESS_CAPILLARY, gi, gf, acc, vals, u, kfirst, kcount,
-                          kidx, axw, wbin)
+            _add_line(xj, yj, zj, xi - xj, yi - yj, zi - zj, f, g, gi, gf, acc, vals, u, kfirst, kcount, kidx,
+                      axw, wbin)
     for i in range(wall_branch.shape[0]):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         for w in range(wall_branch.shape[1]):
             bx, by, bz = wall_branch[i, w, 0], wall_branch[i, w, 1], wall_branch[i, w, 2]
             if bx == 0.0 and by == 0.0 and bz == 0.0:
                 continue
-            f0, f1, f2 = wall_contact[i, w, 0], wall_contact[i, w, 1], wall_contact[i, w, 2]
-            if f0 != 0.0 or f1 != 0.0 or f2 != 0.0:
-                _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, f0, f1, f2, STRESS_CONTACT, gi, gf, acc, vals, u,
-                          kfirst, kcount, kidx, axw, wbin)
-            g0, g1, g2 = wall_capillary[i, w, 0], wall_capillary[i, w, 1], wall_capillary[i, w, 2]
-            if g0 != 0.0 or g1 != 0.0 or g2 != 0.0:
-                _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, g0, g1, g2, STRESS_CAPILLARY, gi, gf, acc, vals, u,
-                          kfirst, kcount, kidx, axw, wbin)
+            _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, wall_contact[i, w], wall_capillary[i, w], gi, gf, acc,
+                      vals, u, kfirst, kcount, kidx, axw, wbin)
 
 
 # ---- the grid -----------------------------------------------------------------------------------------
@@ -507,10 +495,10 @@ class FieldGrid:
 
     def line_step(self):
         """Spacing [m] of the points that sample a branch line (``_add_line``): 1/20 of the smallest resolved bin
-        for the centre kernel (its weights jump at bin edges), half the smaller of the bin and the kernel width
-        for a smooth kernel."""
+        for the centre kernel (its weights jump at bin edges), the smaller of the bin and the kernel width for a
+        smooth kernel."""
         h = float(self.h[self.resolved.astype(bool)].min())
-        return h / 20.0 if self.method == "centre" else 0.5 * min(h, self.width)
+        return h / 20.0 if self.method == "centre" else min(h, self.width)
 
     @property
     def n_bins(self):
@@ -885,6 +873,8 @@ class FieldRecorder:
         ds = xr.concat(parts, dim="time", data_vars=[n for n in parts[0].data_vars if n not in fixed],
                        coords="minimal", compat="override", combine_attrs="override")
         length = (self.t_end - self.t_start) / self.acc.windows
+        ds["snapshot_count"] = ("time", self.acc.n_snapshots.astype(np.int32), {"units": "1", "long_name":
+                                "snapshots averaged in the window"})
         ds.attrs.update(averaging_window=f"{self.acc.windows} windows of {length:.6g} s from {self.t_start:.6g} s "
                         f"to {self.t_end:.6g} s", n_snapshots=self.acc.samples())
         return ds

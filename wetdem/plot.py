@@ -45,12 +45,12 @@ INSTALL = 'pip install -e ".[plots]"'
 
 
 def filled(ds):
-    """Booleans over the grid's dimensions: the bins that hold particles. With the file's
-    ``particle_count`` (samples per bin; its fields are NaN where it is 0) the bins where it is
-    positive, else those with solid_fraction ≥ MIN_SOLID_FRACTION (dropping the kernel's tails above a
-    free surface and bins no particle reached)."""
-    if "particle_count" in ds:
-        return ds["particle_count"] > 0
+    """Booleans over the grid's dimensions: the bins that hold particles. The file's ``mask`` (1 where its
+    per-particle ratios are defined: docs/fields.md, the mask rule) where it has one, else the bins with
+    solid_fraction ≥ MIN_SOLID_FRACTION (dropping the kernel's tails above a free surface and bins no particle
+    reached)."""
+    if "mask" in ds:
+        return ds["mask"] == 1
     return ds["solid_fraction"] >= MIN_SOLID_FRACTION
 
 

@@ -42,6 +42,9 @@ def _fields_lines(ds):
     else:
         out.append(f"coarse-graining: centre binning; edges {a.get('edges', '?')}")
     out.append(f"time average: {a.get('averaging_window', '?')}")
+    if "mask" in ds:
+        valid = int(ds["mask"].sum())
+        out.append(f"mask: {valid} of {ds['mask'].size} bins valid ({ds['mask'].attrs.get('long_name', '')})")
     if "liquid_volume" in ds:
         binned = float(ds["liquid_volume"].sum())
         film = float(ds["liquid_volume_film"].sum()) if "liquid_volume_film" in ds else float("nan")
@@ -79,6 +82,28 @@ def _fields_lines(ds):
     return out
 
 
+LABELLED = ("pair", "component", "tensor_component")      # dimensions whose labels get a range each
+
+
+def _range(values):
+    values = np.asarray(values, float)
+    finite = values[np.isfinite(values)]
+    return f"{finite.min():.4g} .. {finite.max():.4g}" if finite.size else "no finite values"
+
+
+def _variable_line(name, var):
+    """One variable: units, dimensions and range, by label along a component / tensor_component / pair
+    dimension."""
+    head = f"  {name} [{var.attrs.get('units', '?')}] ({', '.join(var.dims)}): "
+    labelled = [d for d in LABELLED if d in var.dims]
+    if not labelled:
+        return head + _range(var.values) + f"  — {var.attrs.get('long_name', '')}"
+    stacked = var.stack(label=labelled)
+    parts = [f"{'/'.join(str(v) for v in (key if isinstance(key, tuple) else (key,)))} "
+             f"{_range(stacked.isel(label=k).values)}" for k, key in enumerate(stacked["label"].values)]
+    return head + "; ".join(parts) + f"  — {var.attrs.get('long_name', '')}"
+
+
 def describe(path):
     with xr.open_dataset(path) as ds:
         out = [f"{path}: {ds.attrs.get('title', 'netCDF dataset')}"]
@@ -89,11 +114,7 @@ def describe(path):
         for name, var in ds.data_vars.items():
             if name.endswith("_bounds"):
                 continue
-            values = np.asarray(var.values, float)
-            finite = values[np.isfinite(values)]
-            rng = f"{finite.min():.4g} .. {finite.max():.4g}" if finite.size else "no finite values"
-            out.append(f"  {name} [{var.attrs.get('units', '?')}] ({', '.join(var.dims)}): {rng}"
-                       f"  — {var.attrs.get('long_name', '')}")
+            out.append(_variable_line(name, var))
         if "liquid_total" in ds:
             total = ds["liquid_total"].values
             if total.size:
