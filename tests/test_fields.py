@@ -15,6 +15,7 @@ import xarray as xr
 import wetdem
 from wetdem.errors import SceneError
 from wetdem.fields import MIRROR, OPEN, PERIODIC, FieldAccumulator, FieldGrid, FieldRecorder, fields_dataset
+from wetdem.io.cf import encode
 from wetdem.io.fields_file import write_fields
 
 from scenes import placed_scene
@@ -416,8 +417,8 @@ def test_netcdf_round_trip_keeps_values_units_and_attributes(tmp_path):
     ds = rec.dataset()
     path = tmp_path / "fields.nc"
     write_fields(ds, path)
-    with xr.open_dataset(path) as back:
-        xr.testing.assert_identical(back, ds)
+    with xr.open_dataset(path, decode_times=False) as back:
+        xr.testing.assert_identical(back, encode(ds)[0])            # the CF form of wetdem.io.cf (tests/test_cf.py)
         for name in CONTRACT:
             if name == "omega_ratio":
                 continue                        # a box has no cell rotation

@@ -171,7 +171,7 @@ def test_stop_names_the_last_good_checkpoint_and_the_run_goes_on_from_it(tmp_pat
     assert f"{out / 'checkpoint.npz'} (t = {t_ckpt:.6g} s" in err
     assert f"--set particles.start={out / 'checkpoint.npz'}" in err and "--resume" in err
     assert meta["step_count"] >= 1 and not meta["complete"]
-    with xr.open_dataset(out / "series.nc") as series:              # a row every step up to the stop
+    with xr.open_dataset(out / "series.nc", decode_times=False) as series:      # a row every step up to the stop
         assert series.sizes["time"] == meta["step_count"] + 1
         assert float(series["time"][-1]) == pytest.approx(t_ckpt, rel=1e-9)
     assert (out / "error.txt").read_text().strip() == err.strip()

@@ -688,8 +688,10 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     ch = {name: squeeze(values) for name, values in acc.channels().items()}
     vol = squeeze(grid.bin_volume())
     window = f"{t_start:.6g} s to {t_end:.6g} s, {acc.n_snapshots} snapshots every {interval:.4g} s"
-    averaged = "phi: mean" if grid.coordinates == "rz" else ("y: mean" if grid.coordinates == "xz" else "")
-    cell_methods = f"time: mean (interval: {interval:.4g} s) {averaged}".strip()
+    lo, hi = grid.ranges[1]           # the averaged axis: no dimension of the fields, so named in a CF comment
+    averaged = {"rz": f" comment: and over the azimuth phi from {math.degrees(lo):.6g} to {math.degrees(hi):.6g} "
+                      "degree", "xz": f" comment: and over y from {lo:.6g} to {hi:.6g} m", "xyz": ""}[grid.coordinates]
+    cell_methods = f"time: mean (interval: {interval:.4g} s{averaged})"
     data = {}
 
     def put(name, values, units, long_name, field=True, **extra):

@@ -1,8 +1,9 @@
-"""series.nc: one row per output time (contacts, bridges, liquid balance, kinetic energy)."""
+"""series.nc: one row per output time (contacts, bridges, liquid balance, kinetic energy), written in the
+CF-1.8 form of wetdem.io.cf."""
 import numpy as np
 import xarray as xr
 
-from .atomic import atomic_path, write_failure
+from .cf import write_netcdf
 
 COLUMNS = {
     # name: (units, long_name)
@@ -67,9 +68,4 @@ class SeriesRecorder:
     def write(self, path, scene_toml=""):
         """Write series.nc atomically (temporary file, then rename); a failure raises OSError naming
         ``path`` (ENOSPC when the disk is full, whatever netCDF4 said: wetdem.io.atomic.write_failure)."""
-        ds = self.dataset(scene_toml)
-        try:
-            with atomic_path(path, ".nc") as tmp:
-                ds.to_netcdf(tmp, engine="netcdf4")
-        except (OSError, RuntimeError) as exc:       # netCDF4 raises RuntimeError for HDF5 write errors
-            raise write_failure(exc, path, ds.nbytes) from None
+        write_netcdf(self.dataset(scene_toml), path)
