@@ -5,11 +5,7 @@ The files: series.nc and fields.nc of ``wetdem run`` (a box: xz bins), fields.nc
 two runs' study.nc and their combined study file, and a Dataset with what the fields will also hold (a time
 dimension with bounds, string-labelled components, tensor components and pair kinds, int64 counters).
 
-IOOS compliance-checker (``--test=cf:1.8``): no high- or medium-priority failure but two of the checker's
-own, each confirmed on the file: §7.1 "should have at least two dimensions" for the bounds of a scalar
-coordinate (CF-1.8 §5.7: "a time-mean quantity has a single-valued time coordinate with an associated
-boundary variable"), and §7.3 "does not match a dimension" for ``time: mean`` in a file without a time
-coordinate (study.nc; CF-1.8 §7.3.4 allows a standard name there). CEDA's cfchecker: no error; its only
+IOOS compliance-checker (``--test=cf:1.8``): no high- or medium-priority failure. CEDA's cfchecker: no error; its only
 warnings are "Possible incorrect declaration of a coordinate variable" for the char-array labels that
 share their dimension's name (what xarray reads back as a string index). A checker that is not installed
 skips its tests with the reason.
@@ -32,9 +28,7 @@ from wetdem.study.windows import LiquidWindows
 from scenes import run_cli, small_scene
 
 EPOCH = np.datetime64("1970-01-01T00:00:00", "ns")
-FILES = ("series", "fields_xz", "fields_rz", "study", "study_combined", "windows")
-SCALAR_BOUNDS = "should have at least two dimensions to enclose the base case of a one dimensionsal variable"
-NO_TIME_COORD = "'s cell_methods name component time does not match a dimension, area or auxiliary coordinate"
+FILES = ("series", "fields_xz", "fields_rz", "fields_windows", "study", "study_combined", "windows")
 LABEL_WARNING = "(5): Possible incorrect declaration of a coordinate variable."
 
 
@@ -85,7 +79,7 @@ def outputs(tmp_path_factory):
     files = {"series": folder / "run" / "series.nc", "fields_xz": folder / "run" / "fields.nc"}
 
     data = small_scene()
-    data["fields"] = {"coordinates": "rz"}
+    data["fields"] = {"coordinates": "rz", "windows": 2}
     sim = wetdem.Simulation(wetdem.load_scene(data))
     fields = FieldRecorder(sim, 0.01)
     windows = LiquidWindows(sim, fields.grid, 0.01, 0.005, 0.002)
@@ -93,7 +87,8 @@ def outputs(tmp_path_factory):
     fields.finish(sim)
     ds = fields.dataset()
     files["fields_rz"] = folder / "fields_rz.nc"
-    write_fields(ds, files["fields_rz"])
+    fields.write(str(files["fields_rz"]))
+    files["fields_windows"] = folder / "fields_rz_windows.nc"
     cost = {"wall_s": 1.0, "n_particles": len(sim.P.radius), "n_free": len(sim.P.radius), "simulated_s": 0.01,
             "steps": round(0.01 / sim.dt)}
     results = []
@@ -109,16 +104,6 @@ def outputs(tmp_path_factory):
     return {name: str(path) for name, path in files.items()}
 
 
-def _checker_false_positive(nc, message):
-    """Whether a compliance-checker message is one of its two false positives, confirmed on the file."""
-    if message.endswith(SCALAR_BOUNDS):                      # "Boundary variable B specified by V should ..."
-        bounds, var = message.split()[2], message.split()[5]
-        return nc[var].ndim == 0 and nc[bounds].dimensions == ("bnds",) and nc[bounds].size == 2
-    if message.endswith(NO_TIME_COORD):                      # time: a CF standard name, no variable here
-        return "time" not in nc.variables
-    return False
-
-
 @pytest.mark.parametrize("name", FILES)
 def test_compliance_checker_finds_no_high_or_medium_failure(outputs, name):
     runner = pytest.importorskip("compliance_checker.runner", reason="compliance-checker is not installed "
@@ -129,7 +114,7 @@ def test_compliance_checker_finds_no_high_or_medium_failure(outputs, name):
     try:
         groups, crashed = suite.run_all(nc, ["cf:1.8"])["cf:1.8"]
         failures = [f"{g.name}: {msg}" for g in groups if g.weight >= 2 and g.value[0] < g.value[1]
-                    for msg in (g.msgs or ["(no message)"]) if not _checker_false_positive(nc, msg)]
+                    for msg in (g.msgs or ["(no message)"])]
     finally:
         nc.close()
     assert not crashed, {check: str(exc) for check, (exc, _) in crashed.items()}

@@ -522,7 +522,8 @@ def test_time_windows_split_the_whole_average(tmp_path):
                           "particles.count=200", "--set", "simulation.duration=0.02", "--set", "fields.windows=3",
                           "--set", "fields.interval=0.0005", "--quiet"])
     assert rc == 0, err
-    with xr.open_dataset(out / "fields.nc") as whole, xr.open_dataset(out / "fields_windows.nc") as parts:
+    with xr.open_dataset(out / "fields.nc", decode_times=False) as whole, \
+            xr.open_dataset(out / "fields_windows.nc", decode_times=False) as parts:
         assert parts.sizes["time"] == 3
         bounds = parts["time_bounds"].values
         np.testing.assert_allclose(bounds[:, 0], [0.01, 0.01 + 0.01 / 3, 0.01 + 0.02 / 3], rtol=1e-12)

@@ -869,15 +869,19 @@ class FieldRecorder:
         if self.acc.windows == 1:
             return None
         parts = [self.dataset(w) for w in range(self.acc.windows)]
-        fixed = {"bin_volume"} | {name for name in parts[0].data_vars if name.endswith("_bounds")} - {"time_bounds"}
-        ds = xr.concat(parts, dim="time", data_vars=[n for n in parts[0].data_vars if n not in fixed],
-                       coords="minimal", compat="override", combine_attrs="override")
+        fixed = {"bin_volume"} | {name for name in parts[0].data_vars if name.endswith("_bounds")}
+        ds = xr.concat([p.drop_vars(fixed) for p in parts], dim="time", data_vars="all", coords="minimal",
+                       compat="override", combine_attrs="override")
+        ds = ds.assign({name: parts[0][name] for name in fixed})
         length = (self.t_end - self.t_start) / self.acc.windows
+        edges = self.t_start + length * np.arange(self.acc.windows + 1)
+        ds["time"].attrs.update(long_name="middle of the time window", bounds="time_bounds")
+        ds["time_bounds"] = (("time", "bnds"), np.stack([edges[:-1], edges[1:]], axis=1), {})
         ds["snapshot_count"] = ("time", self.acc.n_snapshots.astype(np.int32), {"units": "1", "long_name":
                                 "snapshots averaged in the window"})
         ds.attrs.update(averaging_window=f"{self.acc.windows} windows of {length:.6g} s from {self.t_start:.6g} s "
                         f"to {self.t_end:.6g} s", n_snapshots=self.acc.samples())
-        return ds
+        return ds.transpose(..., "time", "bnds", missing_dims="ignore")     # CF §2.4: other dimensions left of T
 
     def write(self, path):
         """Write the fields to ``path`` (fields.nc) and, with time windows, fields_windows.nc beside it;
@@ -1092,9 +1096,8 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
                                  f"{N_CLASSES - 1})"})
     coords["zone"] = ("zone", np.array(ZONES, dtype=object), {"long_name": "all particles; inside the shear band "
                       "|r - R_c(z)| < W(z); outside it (heights whose erf fit failed are in neither)"})
-    coords["time"] = ((), 0.5 * (t_start + t_end), {"units": "s", "long_name": "middle of the averaging "
-                                                                "window", "bounds": "time_bounds"})
-    data["time_bounds"] = (("bnds",), np.array([t_start, t_end], float), {})
+    coords["time"] = ((), 0.5 * (t_start + t_end), {"units": "s", "long_name": f"middle of the averaging window "
+                                                                f"{t_start:.6g} s to {t_end:.6g} s"})
 
     # contact-number probability, in and outside the shear band
     hist = acc.contact_histogram(window)

@@ -15,7 +15,9 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
     bridge_volume (= ``coord``), the run's cost and summary numbers (wetdem.analysis.run_numbers), and the
     water-content windows of ``windows`` (a LiquidWindows). Returns (dataset, numbers), NaN numbers as
     None."""
-    ds = ds.drop_vars(["time", "time_bounds"], errors="ignore").load()
+    ds = ds.drop_vars("time", errors="ignore").load()
+    for v in ds.data_vars:                    # their time average is the fields window (the averaging_window attr)
+        ds[v].attrs.pop("cell_methods", None)
     numbers, in_band, outside, profile = run_numbers(ds)
     wb, wo = numbers["water_content_band"], numbers["water_content_outside"]
     h, rc, wd = numbers["surface_height"], numbers["surface_band_centre"], numbers["surface_band_width"]
