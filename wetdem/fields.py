@@ -295,7 +295,8 @@ def _add_dyad(fab, i, c0, n0, n1, n2):
 
 @njit(cache=True)
 def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, image, touch, bridge,
-               rotation, shift, gi, gf, acc, hist, zc, bc, fab, vals, u, kfirst, kcount, kidx, axw, wbin):
+               rotation, shift, gi, gf, acc, hist, zc, bc, fab, vir, n_stress, vals, u, kfirst, kcount, kidx, axw,
+               wbin):
     """Add one snapshot's particle channels to the accumulators.
 
     Particles with inv_mass = 0 (fixed, rough-wall particles) are left out; a moving particle's contact
@@ -303,7 +304,9 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
     moving particle) put their liquid at the contact point x_i + n (r_i + s/2) (n the unit vector from i to
     j's image, s the surface gap); particle-wall bridges count with the particle. ``hist[bin, Z]`` counts
     the moving particles of contact number Z by the bin of their centre (for P(Z)). ``fab`` (n, 12) is
-    scratch for each particle's Σ n n over its contacts and its bridges (cartesian).
+    scratch for each particle's Σ n n over its contacts and its bridges (cartesian); ``vir`` (n, 12) the
+    stress shares at the particle centres that ``accumulate_stress`` left (its first n_stress channels are
+    deposited, fixed particles' included).
     """
     n = radius.shape[0]
     for i in range(n):
@@ -352,6 +355,12 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
     n_walls = wall_bridge.shape[1]
     for i in range(n):
         if inv_mass[i] == 0.0:
+            loaded = False
+            for c in range(12):
+                loaded = loaded or vir[i, c] != 0.0
+            if loaded:                          # a rough-wall particle's end of its lines
+                _add_dyads(pos[i, 0], pos[i, 1], pos[i, 2], vir[i], 1.0, n_stress, gi, gf, acc, vals, u, kfirst,
+                           kcount, kidx, axw, wbin)
             continue
         m = 1.0 / inv_mass[i]
         x, y = pos[i, 0], pos[i, 1]
@@ -382,37 +391,87 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
         for w in range(n_walls):
             wb += wall_bridge[i, w]
         vals[BRIDGE] = wb
+        _put_dyads(vals, vir[i], c, s, 1.0)
         _to_grid(x, y, pos[i, 2], gi, gf, u)
         _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
-        _add(vals, 0, N_PARTICLE_CHANNELS, kcount, kidx, wbin, gi, acc)
+        _add(vals, 0, STRESS_CONTACT + n_stress, kcount, kidx, wbin, gi, acc)
         b = _centre_bin(u, gi, gf)
         if b >= 0:
             hist[b, min(zc[i], hist.shape[1] - 1)] += 1
 
 
 @njit(cache=True, inline="always")
-def _add_line(ax, ay, az, bx, by, bz, f, g, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
-    """Deposit the dyads f ⊗ b (into STRESS_CONTACT) and g ⊗ b (into STRESS_CAPILLARY), b the branch from the
-    point a to a + b, along the line: ∫₀¹ W(x − a − t b) dt by the midpoint rule with points at most F_STEP
-    apart (FieldGrid.line_step; the weights of every point sum to 1, so the line's total is exact)."""
+def _dyads(d, f, g, bx, by, bz):
+    """d[0:6] = sym(f ⊗ b), d[6:12] = sym(g ⊗ b) (xx, yy, zz, xy, xz, yz; cartesian)."""
+    for off, h in ((0, f), (6, g)):
+        d[off] = h[0] * bx
+        d[off + 1] = h[1] * by
+        d[off + 2] = h[2] * bz
+        d[off + 3] = 0.5 * (h[0] * by + h[1] * bx)
+        d[off + 4] = 0.5 * (h[0] * bz + h[2] * bx)
+        d[off + 5] = 0.5 * (h[1] * bz + h[2] * by)
+
+
+@njit(cache=True, inline="always")
+def _put_dyads(vals, d, c, s, scale):
+    """The two cartesian tensors d[0:6], d[6:12] turned into the frame (c, s) and scaled, into the stress
+    channels of vals."""
+    _put_tensor(vals, STRESS_CONTACT, c, s, d[0], d[1], d[2], d[3], d[4], d[5], scale)
+    _put_tensor(vals, STRESS_CAPILLARY, c, s, d[6], d[7], d[8], d[9], d[10], d[11], scale)
+
+
+@njit(cache=True, inline="always")
+def _add_dyads(x, y, z, d, scale, n_stress, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
+    """Deposit scale × the tensors d (``_dyads``) at the point (x, y, z): its frame, its kernel weights; the
+    first n_stress stress channels (6: contact only, a dry scene; 12: with the capillary block)."""
+    c, s = _frame(x, y, gi)
+    _put_dyads(vals, d, c, s, scale)
+    _to_grid(x, y, z, gi, gf, u)
+    _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
+    _add(vals, STRESS_CONTACT, STRESS_CONTACT + n_stress, kcount, kidx, wbin, gi, acc)
+
+
+@njit(cache=True, inline="always")
+def _add_line(ax, ay, az, bx, by, bz, d, n_stress, vir, i, j, turn_c, turn_s, tmp, gi, gf, acc, vals, u, kfirst,
+              kcount, kidx, axw, wbin):
+    """Deposit the tensors d (f ⊗ b, b the branch from the point a to a + b) along the line, ∫₀¹ W(x − a − t b) dt.
+
+    A smooth kernel (gaussian, lucy): the composite Simpson rule over m intervals no longer than the kernel
+    width (m even, 2 for a branch up to two widths long), 1/(3m) at each end, 4/(3m) and 2/(3m) alternately
+    between; the end points' shares go to the particles' virial sums vir[j] (at a; turned into j's frame by
+    (turn_c, turn_s) across a sector seam) and vir[i] (at a + b), deposited with the particles' own weights
+    (j < 0: a is a wall's contact point, deposited here). The centre kernel, whose weights jump at bin edges:
+    the midpoint rule with points at most F_STEP apart (FieldGrid.line_step). Every point's weights sum to 1,
+    so the line's total is exact either way."""
     length = math.sqrt(bx * bx + by * by + bz * bz)
+    if gi[G_METHOD] != CENTRE:
+        m = 2 * max(1, int(math.ceil(0.5 * length / gf[F_WIDTH])))
+        end = 1.0 / (3.0 * m)
+        for c in range(12):
+            vir[i, c] += d[c] * end
+        if j >= 0:
+            _put_dyads(tmp, d, turn_c, turn_s, end)
+            for c in range(12):
+                vir[j, c] += tmp[STRESS_CONTACT + c]
+        else:
+            _add_dyads(ax, ay, az, d, end, n_stress, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin)
+        for k in range(1, m):
+            t = k / m
+            _add_dyads(ax + t * bx, ay + t * by, az + t * bz, d, (4.0 if k % 2 else 2.0) * end, n_stress, gi, gf,
+                       acc, vals, u, kfirst, kcount, kidx, axw, wbin)
+        return
     n_points = 1 + int(length / gf[F_STEP])
     scale = 1.0 / n_points
     for m in range(n_points):
         t = (m + 0.5) * scale
-        x, y, z = ax + t * bx, ay + t * by, az + t * bz
-        c, s = _frame(x, y, gi)
-        for block, h in ((STRESS_CONTACT, f), (STRESS_CAPILLARY, g)):
-            _put_tensor(vals, block, c, s, h[0] * bx, h[1] * by, h[2] * bz, 0.5 * (h[0] * by + h[1] * bx),
-                        0.5 * (h[0] * bz + h[2] * bx), 0.5 * (h[1] * bz + h[2] * by), scale)
-        _to_grid(x, y, z, gi, gf, u)
-        _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
-        _add(vals, STRESS_CONTACT, STRESS_CAPILLARY + 6, kcount, kidx, wbin, gi, acc)
+        _add_dyads(ax + t * bx, ay + t * by, az + t * bz, d, scale, n_stress, gi, gf, acc, vals, u, kfirst, kcount,
+                   kidx, axw, wbin)
 
 
 @njit(cache=True)
 def accumulate_stress(pos, inv_mass, start, partner, image, contact, capillary, wall_contact, wall_capillary,
-                      wall_branch, rotation, shift, gi, gf, acc, vals, u, kfirst, kcount, kidx, axw, wbin):
+                      wall_branch, rotation, shift, gi, gf, acc, vir, n_stress, d, tmp, vals, u, kfirst, kcount, kidx,
+                      axw, wbin):
     """Add one snapshot's contact and capillary stress (Weinhart et al. 2012, eq. 27: the line-integral kernel):
 
         σ^c(x) = Σ_pairs f_ij ⊗ r_ij ∫₀¹ W(x − x_j − t r_ij) dt + Σ_walls f_iw ⊗ (x_i − x_c) ∫₀¹ W(x − x_c − t (x_i − x_c)) dt,
@@ -420,7 +479,12 @@ def accumulate_stress(pos, inv_mass, start, partner, image, contact, capillary, 
     f_ij the force on i from j (``contact``/``capillary`` (n_pairs, 3), wetdem.contact_forces), r_ij = x_i − x_j'
     with j's periodic image, x_c a wall contact point; compressive stress positive. A pair of two fixed
     particles is left out; a pair with one, and a fixed particle's wall contacts, count (the rough wall's
-    load). Only the symmetric part of f ⊗ r is kept."""
+    load). Only the symmetric part of f ⊗ r is kept. ``vir`` (n, 12) receives the shares of the lines' end
+    points at the particle centres (``_add_line``), which ``accumulate`` deposits; call this first. n_stress:
+    12, or 6 where no bridge force can be (a dry scene: the capillary channels stay 0)."""
+    for i in range(vir.shape[0]):
+        for c in range(12):
+            vir[i, c] = 0.0
     for i in range(start.shape[0] - 1):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         for k in range(start[i], start[i + 1]):
@@ -431,15 +495,19 @@ def accumulate_stress(pos, inv_mass, start, partner, image, contact, capillary, 
             if f[0] == 0.0 and f[1] == 0.0 and f[2] == 0.0 and g[0] == 0.0 and g[1] == 0.0 and g[2] == 0.0:
                 continue
             xj, yj, zj = image_position(pos, j, image[k], shift, rotation)
-            _add_line(xj, yj, zj, xi - xj, yi - yj, zi - zj, f, g, gi, gf, acc, vals, u, kfirst, kcount, kidx,
-                      axw, wbin)
+            cr, sr = rotation[image[k], 0], rotation[image[k], 1]
+            bx, by, bz = xi - xj, yi - yj, zi - zj
+            _dyads(d, f, g, bx, by, bz)
+            _add_line(xj, yj, zj, bx, by, bz, d, n_stress, vir, i, j, cr, sr, tmp, gi, gf, acc, vals, u, kfirst,
+                      kcount, kidx, axw, wbin)
     for i in range(wall_branch.shape[0]):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         for w in range(wall_branch.shape[1]):
             bx, by, bz = wall_branch[i, w, 0], wall_branch[i, w, 1], wall_branch[i, w, 2]
             if bx == 0.0 and by == 0.0 and bz == 0.0:
                 continue
-            _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, wall_contact[i, w], wall_capillary[i, w], gi, gf, acc,
+            _dyads(d, wall_contact[i, w], wall_capillary[i, w], bx, by, bz)
+            _add_line(xi - bx, yi - by, zi - bz, bx, by, bz, d, n_stress, vir, i, -1, 1.0, 0.0, tmp, gi, gf, acc,
                       vals, u, kfirst, kcount, kidx, axw, wbin)
 
 
@@ -494,11 +562,9 @@ class FieldGrid:
                               method != "centre" else 1 for a in range(3)], np.int64)
 
     def line_step(self):
-        """Spacing [m] of the points that sample a branch line (``_add_line``): 1/20 of the smallest resolved bin
-        for the centre kernel (its weights jump at bin edges), the smaller of the bin and the kernel width for a
-        smooth kernel."""
-        h = float(self.h[self.resolved.astype(bool)].min())
-        return h / 20.0 if self.method == "centre" else min(h, self.width)
+        """Spacing [m] of the points that sample a branch line with the centre kernel (``_add_line``; a smooth
+        kernel uses Simpson's rule): 1/20 of the smallest resolved bin, as its weights jump at bin edges."""
+        return float(self.h[self.resolved.astype(bool)].min()) / 20.0
 
     @property
     def n_bins(self):
@@ -539,6 +605,8 @@ class FieldAccumulator:
         self.zc = np.zeros(n_particles, np.int32)
         self.bc = np.zeros(n_particles, np.int32)
         self._fab = np.zeros((n_particles, 12))
+        self._vir = np.zeros((n_particles, 12))
+        self._stress_scratch = (np.zeros(12), np.zeros(N_CHANNELS))
         self._vals = np.zeros(N_CHANNELS)
         self._u = np.zeros(3)
         self._kfirst = np.zeros(3, np.int64)
@@ -580,21 +648,23 @@ class FieldAccumulator:
         rotation = self._identity[0] if rotation is None else rotation
         shift = self._identity[1] if shift is None else shift
         acc, hist = self.acc[window], self.hist[window]
-        accumulate(pos, np.ascontiguousarray(vel, float), np.asarray(radius, float), inv_mass,
-                   self._film0 if film is None else np.asarray(film, float),
-                   self._walls0 if wall_bridge is None else np.asarray(wall_bridge, float),
-                   start, partner, image, touch, self._empty_f if bridge is None else np.asarray(bridge, float),
-                   rotation, shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab,
-                   *self._scratch())
         n_pairs = int(start[-1])
-        zero_pairs, zero_walls = np.zeros((n_pairs, 3)), np.zeros((n, 0, 3))
+        zero_pairs = np.zeros((n_pairs, 3))
+        zero_walls = np.zeros((n, 0, 3) if wall_branch is None else np.shape(wall_branch))
 
         def given(a, zero):
             return zero if a is None else np.ascontiguousarray(a, float)
         walls = [given(a, zero_walls) for a in (wall_contact, wall_capillary, wall_branch)]
+        n_stress = 6 if capillary is None and wall_capillary is None else 12
         accumulate_stress(pos, inv_mass, start, partner, image, given(contact, zero_pairs),
                           given(capillary, zero_pairs), *walls, rotation, shift, self.grid.gi, self.grid.gf, acc,
-                          *self._scratch())
+                          self._vir, n_stress, *self._stress_scratch, *self._scratch())
+        accumulate(pos, np.ascontiguousarray(vel, float), np.asarray(radius, float), inv_mass,
+                   self._film0 if film is None else np.asarray(film, float),
+                   self._walls0 if wall_bridge is None else np.asarray(wall_bridge, float),
+                   start, partner, image, touch, self._empty_f if bridge is None else np.asarray(bridge, float),
+                   rotation, shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, self._vir,
+                   n_stress, *self._scratch())
         self.n_snapshots[window] += 1
 
     def add_simulation(self, sim, window=0):
@@ -606,13 +676,16 @@ class FieldAccumulator:
         shift = self._identity[1] if per is None else per.shift
         acc, hist = self.acc[window], self.hist[window]
         wall_bridge = self._walls0 if liquid is None else liquid.wall_bridge
+        contact, capillary, walls = self._forces(sim, wall_bridge)
+        n_stress = 12 if sim.wet else 6
+        accumulate_stress(P.pos, P.inv_mass, NL.start, NL.j, NL.image, contact, capillary, *walls, rotation, shift,
+                          self.grid.gi, self.grid.gf, acc, self._vir, n_stress, *self._stress_scratch,
+                          *self._scratch())
         accumulate(P.pos, P.vel, P.radius, P.inv_mass, self._film0 if liquid is None else liquid.film,
                    wall_bridge, NL.start, NL.j, NL.image, NL.touch,
                    NL.bridge if sim.wet else self._empty_f, rotation, shift,
-                   self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, *self._scratch())
-        contact, capillary, walls = self._forces(sim, wall_bridge)
-        accumulate_stress(P.pos, P.inv_mass, NL.start, NL.j, NL.image, contact, capillary, *walls, rotation, shift,
-                          self.grid.gi, self.grid.gf, acc, *self._scratch())
+                   self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, self._vir, n_stress,
+                   *self._scratch())
         self.n_snapshots[window] += 1
 
     def _forces(self, sim, wall_bridge):

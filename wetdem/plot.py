@@ -339,7 +339,7 @@ def plot_file(path, out=None, overwrite=False):
     if not os.path.isfile(path):
         raise SceneError("FILE", "not found", path)
     try:
-        with xr.open_dataset(path) as ds:
+        with xr.open_dataset(path, decode_times=False) as ds:      # times in seconds (docs/fields.md, CF)
             ds = ds.load()
     except (OSError, ValueError):
         raise SceneError("FILE", "cannot be read as netCDF", path) from None

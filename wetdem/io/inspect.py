@@ -105,7 +105,7 @@ def _variable_line(name, var):
 
 
 def describe(path):
-    with xr.open_dataset(path) as ds:
+    with xr.open_dataset(path, decode_times=False) as ds:      # times in seconds, as wetdem writes them
         out = [f"{path}: {ds.attrs.get('title', 'netCDF dataset')}"]
         out.append("dimensions: " + ", ".join(f"{k} = {v}" for k, v in ds.sizes.items()))
         if "solid_fraction" in ds:
