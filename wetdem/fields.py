@@ -80,8 +80,9 @@ CHANNEL_NAMES = ("volume", "mass", "number", "momentum_0", "momentum_1", "moment
 N_CLASSES = 32          # contact-number classes 0..31 (31 counts "31 or more")
 
 GAUSS_CUT = 3.0         # Gaussian cut-off in standard deviations
-AUTO_INTERVAL_CONTACT_TIMES = 2.0   # default snapshot interval: 2 t_c (at most simulation.output_interval)
+AUTO_INTERVAL_CONTACT_TIMES = 10.0  # default snapshot interval: 10 t_c (at most simulation.output_interval)
 LUCY_RANGE = 2.0        # Lucy range c in units of w
+SIMPSON_INTERVAL = 1.25  # longest Simpson interval along a branch line, in kernel widths w
 _ERF_CUT = math.erf(GAUSS_CUT / math.sqrt(2.0))
 _GL_X = (-math.sqrt(0.6), 0.0, math.sqrt(0.6))
 _GL_W = (5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0)
@@ -436,8 +437,9 @@ def _add_line(ax, ay, az, bx, by, bz, d, n_stress, vir, i, j, turn_c, turn_s, tm
               kcount, kidx, axw, wbin):
     """Deposit the tensors d (f ⊗ b, b the branch from the point a to a + b) along the line, ∫₀¹ W(x − a − t b) dt.
 
-    A smooth kernel (gaussian, lucy): the composite Simpson rule over m intervals no longer than the kernel
-    width (m even, 2 for a branch up to two widths long), 1/(3m) at each end, 4/(3m) and 2/(3m) alternately
+    A smooth kernel (gaussian, lucy): the composite Simpson rule over m intervals no longer than
+    SIMPSON_INTERVAL kernel widths (m even, 2 for a branch up to 2.5 widths long: touching grains with the
+    default width), 1/(3m) at each end, 4/(3m) and 2/(3m) alternately
     between; the end points' shares go to the particles' virial sums vir[j] (at a; turned into j's frame by
     (turn_c, turn_s) across a sector seam) and vir[i] (at a + b), deposited with the particles' own weights
     (j < 0: a is a wall's contact point, deposited here). The centre kernel, whose weights jump at bin edges:
@@ -445,7 +447,7 @@ def _add_line(ax, ay, az, bx, by, bz, d, n_stress, vir, i, j, turn_c, turn_s, tm
     so the line's total is exact either way."""
     length = math.sqrt(bx * bx + by * by + bz * bz)
     if gi[G_METHOD] != CENTRE:
-        m = 2 * max(1, int(math.ceil(0.5 * length / gf[F_WIDTH])))
+        m = 2 * max(1, int(math.ceil(length / (2.0 * SIMPSON_INTERVAL * gf[F_WIDTH]))))
         end = 1.0 / (3.0 * m)
         for c in range(12):
             vir[i, c] += d[c] * end

@@ -235,7 +235,7 @@ SCHEMA = Table({
         "y_range": Key("floats", "m", "[y_min, y_max]; default: the box (else the particles' extent)"),
         "z_range": Key("floats", "m", "[z_min, z_max]; default: the box, 0 to height in the cell (else the "
                        "particles' extent)"),
-        "interval": Key("float", "s", "time between accumulated snapshots; auto = 2 contact times t_c (at most "
+        "interval": Key("float", "s", "time between accumulated snapshots; auto = 10 contact times t_c (at most "
                         "simulation.output_interval)", "auto", positive=True, auto=True),
         "start": Key("float", "s", "start of the averaging window, from the start of the run; auto = half the "
                      "run's duration", "auto", low=0.0, auto=True),

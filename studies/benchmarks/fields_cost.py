@@ -1,8 +1,10 @@
 """What field accumulation costs: the same run timed in alternating segments without (A) and with (B) a
-FieldRecorder at the default cadence (one snapshot per two contact times, 2 t_c = 100 steps), medians reported.
+FieldRecorder at the default cadence (one snapshot per ten contact times, 10 t_c = 500 steps, at most the
+scene's output interval), medians reported.
 
     python studies/benchmarks/fields_cost.py [--n 5000] [--repeats 5] [--steps 1000] [--threads 1]
-        [--cases dry:gaussian:xz,migration:gaussian:xz,...] [--out studies/benchmarks/fields-cost.jsonl]
+        [--cases dry:gaussian:xz,migration:gaussian:xz,...] [--output-interval S]
+        [--out studies/benchmarks/fields-cost.jsonl]
 
 The scene is the `wetdem bench` packing (settled, periodic in x and y, seed parameters); a case is
 liquid mode : coarse-graining method : bins. Every segment advances the one simulation by the same
@@ -26,11 +28,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(HERE)))
 from wetdem.bench import bench_scene, settled_packing  # noqa: E402
 
 
-def run_case(n, liquid, method, coords, repeats, steps, threads, cache):
+def run_case(n, liquid, method, coords, repeats, steps, threads, cache, output_interval=0.0):
     import wetdem
     from wetdem.fields import FieldRecorder
     scene = bench_scene(n, start=settled_packing(n, cache), liquid=liquid)
     scene["simulation"]["threads"] = threads
+    if output_interval:
+        scene["simulation"]["output_interval"] = output_interval
     scene["fields"] = {"method": method, "coordinates": coords, "start": 0.0, "end": 1e6}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -67,12 +71,16 @@ def main(argv=None):
     p.add_argument("--cases", default="none:gaussian:xz,migration:gaussian:xz,migration:centre:xz,"
                                       "migration:lucy:xz,migration:gaussian:xyz")
     p.add_argument("--cache", default=os.path.join(HERE, "out"))
+    p.add_argument("--output-interval", type=float, default=0.0,
+                   help="the scene's simulation.output_interval [s], which caps the default snapshot interval "
+                        "(0: the bench scene's)")
     p.add_argument("--out", default="")
     args = p.parse_args(argv)
     rows = []
     for case in args.cases.split(","):
         liquid, method, coords = case.split(":")
-        row = run_case(args.n, liquid, method, coords, args.repeats, args.steps, args.threads, args.cache)
+        row = run_case(args.n, liquid, method, coords, args.repeats, args.steps, args.threads, args.cache,
+                       args.output_interval)
         rows.append(row)
         print(json.dumps(row), flush=True)
         if args.out:
