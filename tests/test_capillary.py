@@ -18,7 +18,12 @@ from scenes import placed_scene
 GAMMA = 0.0206          # N/m (the 2015 seed)
 R0 = 1.1e-3             # m
 MODELS = ["willett-numeric", "willett-analytic", "rabinovich", "lambert", "weigert", "soulie"]
-DIALECTS = ["wetdem", "mercurydpm", "yade", "liggghts"]
+DIALECTS = ["wetdem", "mercurydpm", "yade", "liggghts", "liggghts-manual"]
+
+
+def law_angle(dialect, theta):
+    """The contact angle [rad] a dialect's law sees for θ [rad]: LIGGGHTS 3.8 takes ½ θ_i θ_j (= ½ θ² here)."""
+    return 0.5 * theta * theta if dialect == "liggghts" else theta
 
 
 # ---------------------------------------------------------------------------------------------
@@ -151,8 +156,9 @@ def test_soulie_yade_variant_uses_harmonic_radius_everywhere():
     s = np.array([0.0, 1e-5, 5e-5])
     got = cap.force("soulie", s, V, ra, rb, GAMMA, th, dialect="yade")
     np.testing.assert_allclose(got, ref_soulie(s, V, Rh, Rh, GAMMA, np.radians(th)), rtol=1e-12)
-    raw = cap.force("soulie", s, V, ra, rb, GAMMA, th, dialect="liggghts")
-    np.testing.assert_allclose(raw, ref_soulie(s, V, ra, rb, GAMMA, np.radians(th)), rtol=1e-12)
+    for d in ("liggghts", "liggghts-manual"):
+        raw = cap.force("soulie", s, V, ra, rb, GAMMA, th, dialect=d)
+        np.testing.assert_allclose(raw, ref_soulie(s, V, ra, rb, GAMMA, law_angle(d, np.radians(th))), rtol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,15 +222,15 @@ def test_overlap_rule_per_dialect(model):
     th = np.radians(thd)
     overl = np.array([-1e-6, -1e-5, -1e-4])
     radius = {"wetdem": r_harm(ra, rb), "mercurydpm": r_harm(ra, rb), "yade": r_harm(ra, rb),
-              "liggghts": np.sqrt(ra * rb)}
+              "liggghts": np.sqrt(ra * rb), "liggghts-manual": np.sqrt(ra * rb)}
     for d in DIALECTS:
         got = cap.force(model, overl, V, ra, rb, GAMMA, thd, dialect=d)
         R = radius[d]
-        if d in ("wetdem", "liggghts"):          # the law held at its s = 0 value
+        if d in ("wetdem", "liggghts", "liggghts-manual"):          # the law held at its s = 0 value
             at0 = cap.force(model, 0.0, V, ra, rb, GAMMA, thd, dialect=d)
             np.testing.assert_allclose(got, at0, rtol=1e-14)
             if model not in ("willett-numeric", "soulie"):
-                tiny = ref_law(model, 1e-12 * R, V, ra, rb, GAMMA, th, R)
+                tiny = ref_law(model, 1e-12 * R, V, ra, rb, GAMMA, law_angle(d, th), R)
                 np.testing.assert_allclose(got, tiny, rtol=1e-4)
         elif d == "mercurydpm":                  # constant 2 pi R gamma cos(theta)
             np.testing.assert_allclose(got, 2 * np.pi * R * GAMMA * np.cos(th), rtol=1e-14)
@@ -237,9 +243,9 @@ def test_wall_radius_conventions():
     th = np.radians(thd)
     s = np.array([0.0, 1e-5, 1e-4])
     # mercurydpm / wetdem: R = 2r (Derjaguin), yade and liggghts: R = r
-    for d, R in (("wetdem", 2 * r), ("mercurydpm", 2 * r), ("yade", r), ("liggghts", r)):
+    for d, R in (("wetdem", 2 * r), ("mercurydpm", 2 * r), ("yade", r), ("liggghts", r), ("liggghts-manual", r)):
         got = cap.force("willett-analytic", s, V, r, np.inf, GAMMA, thd, dialect=d)
-        np.testing.assert_allclose(got, ref_willett_analytic(s, V, R, GAMMA, th), rtol=1e-12)
+        np.testing.assert_allclose(got, ref_willett_analytic(s, V, R, GAMMA, law_angle(d, th)), rtol=1e-12)
         # a wall on either side
         got2 = cap.force("willett-analytic", s, V, np.inf, r, GAMMA, thd, dialect=d)
         np.testing.assert_allclose(got2, got, rtol=1e-14)
@@ -249,7 +255,7 @@ def test_wall_radius_conventions():
     # soulie at a wall: equal spheres of the convention's radius
     for d, R in (("wetdem", 2 * r), ("liggghts", r), ("yade", r)):
         got = cap.force("soulie", s, V, r, np.inf, GAMMA, thd, dialect=d)
-        np.testing.assert_allclose(got, ref_soulie(s, V, R, R, GAMMA, th), rtol=1e-12)
+        np.testing.assert_allclose(got, ref_soulie(s, V, R, R, GAMMA, law_angle(d, th)), rtol=1e-12)
 
 
 def test_effective_radius_kernel():
@@ -350,8 +356,8 @@ def test_pair_loop_applies_the_law(model):
 def test_kernels_agree_with_public_function(model):
     mid = laws.MODEL_IDS[model]
     V, ra, rb, thd = 3e-11, 1.3e-3, 0.9e-3, 15.0
-    th = math.radians(thd)
     for d in DIALECTS:
+        th = law_angle(d, math.radians(thd))
         dl = dialects.get_dialect(d)
         R = laws.effective_radius(ra, rb, dl.radius_convention_id)
         a, b = (R, R) if dl.soulie_effective_radius else (ra, rb)
@@ -398,12 +404,14 @@ def test_rupture_distance_liggghts_cap():
     th = np.radians(thd)
     ra, rb = 1e-4, 1e-4                      # small grains: the 0.1 (r1 + r2) cap bites
     V = np.array([1e-16, 1e-13])
+    for d in ("liggghts", "liggghts-manual"):
+        lian = (1 + law_angle(d, th) / 2) * np.cbrt(V)
+        got = cap.rupture_distance(V, thd, ra, rb, dialect=d)
+        np.testing.assert_allclose(got, np.minimum(lian, 0.1 * (ra + rb)), rtol=1e-14)
+        assert got[1] == pytest.approx(0.1 * (ra + rb)) and got[0] == pytest.approx(lian[0])
+        with pytest.raises(ValueError):
+            cap.rupture_distance(V, thd, dialect=d)
     lian = (1 + th / 2) * np.cbrt(V)
-    got = cap.rupture_distance(V, thd, ra, rb, dialect="liggghts")
-    np.testing.assert_allclose(got, np.minimum(lian, 0.1 * (ra + rb)), rtol=1e-14)
-    assert got[1] == pytest.approx(0.1 * (ra + rb)) and got[0] == pytest.approx(lian[0])
-    with pytest.raises(ValueError):
-        cap.rupture_distance(V, thd, dialect="liggghts")
     assert laws.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.1) == pytest.approx(0.1 * (ra + rb))
     assert laws.rupture_gap_capped(0, 1e-13, th, 1e-4, ra, rb, 0.0) == pytest.approx(lian[1])
 
@@ -482,7 +490,7 @@ def test_validity_warnings():
 # ---------------------------------------------------------------------------------------------
 def test_dialect_presets():
     assert set(dialects.DIALECTS) == set(DIALECTS)
-    w, m, y, l = (dialects.get_dialect(n) for n in DIALECTS)
+    w, m, y, l, lm = (dialects.get_dialect(n) for n in DIALECTS)
     assert (w.radius_convention, w.overlap_mode, w.rupture_criterion, w.normal_tension) == \
         ("harmonic", "hold-law", "lian", True)
     assert (m.radius_convention, m.overlap_mode, m.rupture_criterion, m.formation_rule,
@@ -493,11 +501,16 @@ def test_dialect_presets():
         ("harmonic-wall-r", "none", "willett-15", False, "fill-deficits", True)
     assert y.max_bridge_volume(1e-3, 2e-3, default=5.0) == pytest.approx(0.03 * 1e-9)
     assert w.max_bridge_volume(1e-3, 2e-3, default=5.0) == 5.0
-    assert (l.radius_convention, l.overlap_mode, l.rupture_cap_ratio, l.bridge_volume_fraction) == \
-        ("geometric", "hold-law", 0.1, 0.05)
+    assert y.event_order == "rupture-first" and w.event_order == m.event_order == l.event_order == "form-first"
+    assert (l.radius_convention, l.overlap_mode, l.rupture_cap_ratio, l.formation_rule, l.rupture_rule,
+            l.contact_angle_rule, l.force_at_formation) == \
+        ("geometric", "hold-law", 0.1, "cap-share", "proportional-exchange", "half-product", True)
+    assert (lm.radius_convention, lm.overlap_mode, lm.rupture_cap_ratio, lm.formation_rule, lm.bridge_volume_fraction,
+            lm.contact_angle_rule, lm.force_at_formation) == \
+        ("geometric", "hold-law", 0.1, "film-fraction", 0.05, "as-given", False)
     with pytest.raises(dataclasses.FrozenInstanceError):
         w.overlap_mode = "none"
-    for d in (w, m, y, l):
+    for d in (w, m, y, l, lm):
         assert d.source and dialects.get_dialect(d) is d
         assert set(d.as_dict()) == {f.name for f in dataclasses.fields(d)}
     with pytest.raises(ValueError, match="overlap mode"):
@@ -524,4 +537,4 @@ def test_docs_list_every_registered_law_rupture_and_dialect():
     ruptures = text[text.index("### Rupture criteria"):text.index("### Dialects")]
     assert set(re.findall(r"^\| `([a-z0-9-]+)`", ruptures, re.M)) == set(laws.RUPTURES)
     dialect_section = text[text.index("### Dialects"):text.index("### For engine developers")]
-    assert set(re.findall(r"^- \*\*([a-z]+)\*\*:", dialect_section, re.M)) == set(dialects.DIALECTS)
+    assert set(re.findall(r"^- \*\*([a-z-]+)\*\*:", dialect_section, re.M)) == set(dialects.DIALECTS)

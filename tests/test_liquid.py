@@ -122,10 +122,11 @@ def shake(sim, steps, every=500):
     return np.array(totals)
 
 
-CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", None),
+CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", None), ("liggghts-manual", None),
          ("wetdem", {"formation": "whole-film"}), ("wetdem", {"rupture_rule": "own-share"}),
          ("wetdem", {"rupture_rule": "to-bridges", "bridge_fraction": 0.5}),
          ("wetdem", {"rupture_rule": "fill-deficits", "min_film_volume": 1e-13}),
+         ("yade", {"particle_conserve": True}), ("wetdem", {"formation": "cap-share"}),
          ("wetdem", {"wet_walls": True}), ("mercurydpm", {"wet_walls": True})]
 
 
@@ -254,3 +255,84 @@ def test_wet_list_holds_bridges_and_pairs_within_the_skin():
         assert listed - near <= bridged
         stretched += len(bridged - near)
     assert stretched > 0                                   # bridges beyond the skin were kept
+
+
+def liq_control(films, bridges, formed, ruptured, vmax, conserve=False):
+    """One step of YADE's LiqControl (the liquid migration of Mani, Kadau & Herrmann 2013 as YADE orders it),
+    written from its description: the bridges that ruptured give their liquid back (each side half of it, or
+    with ``conserve`` its own share); each particle's film is split equally over the bridges it forms in the
+    step, the two offers scaled to ``vmax``, the films paying after all offers; then each particle that lost a
+    bridge pushes its whole film into its bridges with room below ``vmax``, in proportion to the room.
+    ``films``: {particle: m³}; ``bridges``: {(p, q): [V, share p, share q]}. Returns the new (films, bridges)."""
+    films = dict(films)
+    bridges = {pair: list(b) for pair, b in bridges.items()}
+    for pair in ruptured:
+        v, sp, sq = bridges.pop(pair)
+        films[pair[0]] += sp if conserve else v / 2
+        films[pair[1]] += sq if conserve else v / 2
+    new = [p for pair in formed for p in pair]
+    pay = dict.fromkeys(films, 0.0)
+    for p, q in formed:
+        op, oq = films[p] / new.count(p), films[q] / new.count(q)
+        scale = min(1.0, vmax / (op + oq))
+        bridges[(p, q)] = [(op + oq) * scale, op * scale, oq * scale]
+        pay[p] += op * scale
+        pay[q] += oq * scale
+    films = {p: f - pay[p] for p, f in films.items()}
+    for p in sorted({p for pair in ruptured for p in pair}):
+        rooms = {pair: vmax - b[0] for pair, b in bridges.items() if p in pair and b[0] < vmax}
+        total = sum(rooms.values())
+        if total == 0.0 or films[p] <= 0.0:
+            continue
+        level = min(1.0, films[p] / total)
+        for pair, room in rooms.items():
+            bridges[pair][0] += room * level
+            bridges[pair][1 + pair.index(p)] += room * level
+        films[p] -= total * level
+    return films, bridges
+
+
+@pytest.mark.parametrize("conserve", [False, True])
+def test_yade_orders_a_rupture_and_a_formation_of_one_step_as_liqcontrol(conserve):
+    """Three kinematic spheres on a line: A pulls away from B (their bridge formed at the start) while C comes
+    in, so that A-B ruptures in the very step C touches B. The yade dialect gives what LiqControl gives (the
+    oracle above): the rupture's liquid back to the films first, then the new bridge from them, then B's film
+    pushed into it; the other order (form first, then rupture, wetdem's) would leave other films."""
+    vmax, speed, dt = 0.03 * R ** 3, 0.2, 2e-6
+    films = {0: vmax, 1: vmax / 3, 2: 2 * vmax / 3}                  # A, B, C; A + B > V_max
+    liquid = {"mode": "migration", "dialect": "yade", "film_volumes": list(films.values()),
+              "particle_conserve": conserve}
+    v_ab = vmax                                                       # both offers scaled to V_max
+    theta = math.radians(THETA_DEG)
+    s_c = (1 + theta / 2) * (v_ab ** (1 / 3) + 0.1 * v_ab ** (2 / 3) / R)  # Willett eq. 15, R_h = R
+    n = math.floor(s_c / (speed * dt)) + 2                             # the step in which A-B ruptures ...
+    overlap = (n - 0.5) * speed * dt - s_c                             # ... half a step past s_c (> 0)
+    gap_c = (n - 0.5) * speed * dt                                     # C touches B in step n
+    scene = placed_scene([[-(2 * R - overlap), 0, 0], [0, 0, 0], [2 * R + gap_c, 0, 0]], [R] * 3,
+                         [[-speed, 0, 0], [0, 0, 0], [-speed, 0, 0]], material={"friction": 0.0}, dt=dt,
+                         liquid=liquid)
+    scene["particles"]["kinematic"] = [0, 1, 2]
+    sim = wetdem.Simulation(scene)
+    f0, b0 = liq_control(films, {}, [(0, 1)], [], vmax, conserve)
+    np.testing.assert_allclose(b0[(0, 1)], [vmax, 0.75 * vmax, 0.25 * vmax], rtol=1e-15)
+    sim.advance(n - 1)
+    pairs, volumes = sim.bridges()
+    assert pairs.tolist() == [[0, 1]] and volumes == pytest.approx([v_ab], rel=1e-14)
+    sim.advance(1)
+    expected_films, expected = liq_control(f0, b0, [(1, 2)], [(0, 1)], vmax, conserve)
+    pairs, _, _, volumes, share = sim.history_pairs()
+    flip = pairs[0, 0] > pairs[0, 1]
+    assert sorted(pairs[0]) == [1, 2] and len(pairs) == 1
+    assert volumes == pytest.approx([expected[(1, 2)][0]], rel=1e-12)
+    np.testing.assert_allclose(share[0][::-1] if flip else share[0], expected[(1, 2)][1:], rtol=1e-12)
+    np.testing.assert_allclose(sim.particles.film_volumes, [expected_films[p] for p in range(3)], rtol=1e-12,
+                               atol=1e-25)
+    assert sim.liquid_balance()["total"] == pytest.approx(sum(films.values()), rel=1e-14)
+    # the case tells the rules apart: particleconserve returns other parts than halves, and without it forming
+    # B-C from B's film before the rupture returns (wetdem's order) leaves B and C other films
+    other, _ = liq_control(f0, b0, [(1, 2)], [(0, 1)], vmax, not conserve)
+    assert abs(other[0] - expected_films[0]) > 0.1 * sum(films.values())
+    if not conserve:
+        mid_films, mid = liq_control(f0, b0, [(1, 2)], [], vmax)
+        form_first, _ = liq_control(mid_films, mid, [], [(0, 1)], vmax)
+        assert min(abs(form_first[p] - expected_films[p]) for p in (1, 2)) > 0.05 * sum(films.values())

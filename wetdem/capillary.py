@@ -74,7 +74,7 @@ def force(model, gap, volume, radius1, radius2, surface_tension, contact_angle_d
     overlapping), ``volume`` bridge volume [m^3], ``radius1``, ``radius2`` [m] (``numpy.inf``:
     flat wall), ``surface_tension`` [N/m], ``contact_angle_deg`` [deg]. ``model`` is a name of
     :data:`wetdem.capillary_laws.LAWS`; ``dialect`` a name (or :class:`wetdem.dialects.Dialect`) whose radius
-    convention, overlap rule (for gap < 0) and Soulié radius variant are applied.
+    convention, overlap rule (for gap < 0), contact angle rule and Soulié radius variant are applied.
 
     Returns a float for all-scalar input, else an array of the broadcast shape. This is the law of
     an existing bridge: whether the bridge exists (first contact, s < s_c) is up to the caller.
@@ -84,7 +84,7 @@ def force(model, gap, volume, radius1, radius2, surface_tension, contact_angle_d
     laws.freeze()
     shape, (g, v, ra, rb, gam, th) = _flat(
         (gap, volume, radius1, radius2, surface_tension, contact_angle_deg))
-    th = np.radians(th)
+    th = d.law_contact_angle(np.radians(th))
     out = np.empty(g.size, dtype=np.float64)
     pair_eff = bool(d.soulie_effective_radius and LAWS[model].pair_radii)
     _force_loop(mid, d.overlap_mode_id, d.radius_convention_id, pair_eff, g, v, ra, rb, gam, th,
@@ -99,8 +99,8 @@ def rupture_distance(volume, contact_angle_deg, radius1=None, radius2=None, crit
     ``criterion``: ``"lian"`` (s_c = (1 + theta/2) V^(1/3), the default) or ``"willett-15"``
     (s_c = (1 + theta/2)(V^(1/3) + 0.1 V^(2/3)/R), which needs ``radius1`` and ``radius2``;
     radius2 = numpy.inf for a wall). With ``dialect`` given (name or Dialect), its radius
-    convention, its rupture cap and, when ``criterion`` is None, its criterion are used; without
-    it R is the harmonic R_h (wall: 2 r) and there is no cap. Inputs broadcast; a float is
+    convention, its contact angle rule, its rupture cap and, when ``criterion`` is None, its criterion are
+    used; without it R is the harmonic R_h (wall: 2 r) and there is no cap. Inputs broadcast; a float is
     returned for all-scalar input.
     """
     if dialect is not None:
@@ -108,10 +108,12 @@ def rupture_distance(volume, contact_angle_deg, radius1=None, radius2=None, crit
         conv = d.radius_convention_id
         cap_ratio = d.rupture_cap_ratio or 0.0
         crit_name = d.rupture_criterion if criterion is None else criterion
+        law_angle = d.law_contact_angle
     else:
         conv = RADIUS_HARMONIC
         cap_ratio = 0.0
         crit_name = "lian" if criterion is None else criterion
+        law_angle = None
     crit = rupture_id(crit_name)
     needs_radii = crit_name == "willett-15" or cap_ratio > 0.0
     if radius1 is None or radius2 is None:
@@ -123,7 +125,7 @@ def rupture_distance(volume, contact_angle_deg, radius1=None, radius2=None, crit
         radius1 = 1.0 if radius1 is None else radius1
         radius2 = 1.0 if radius2 is None else radius2
     shape, (v, th, ra, rb) = _flat((volume, contact_angle_deg, radius1, radius2))
-    th = np.radians(th)
+    th = np.radians(th) if law_angle is None else law_angle(np.radians(th))
     out = np.empty(v.size, dtype=np.float64)
     laws.freeze()
     _rupture_loop(crit, conv, float(cap_ratio), v, th, ra, rb, out)

@@ -5,29 +5,39 @@ what happens while the particles overlap, when a bridge ruptures, how liquid is 
 engine. ``get_dialect(name)`` returns one of :data:`DIALECTS`:
 
 ========================  ================  =====================  ==================  ======================
-switch                    wetdem (default)  mercurydpm             yade                liggghts (easo)
+switch                    wetdem (default)  mercurydpm             yade                liggghts (LIGGGHTS 3.8)
 ========================  ================  =====================  ==================  ======================
 radius_convention         harmonic          harmonic (wall: 2r)    harmonic-wall-r     geometric (R2 = max r)
 overlap_mode              hold-law          constant               none                hold-law
 normal_tension            True              True                   False               True
+contact_angle_rule        as-given          as-given               as-given            half-product (θ²/2)
 rupture_criterion         lian              lian                   willett-15          lian, capped 0.1(r1+r2)
-formation_rule            equal-split       whole-film, sequential equal-split         film-fraction (0.05)
+formation_rule            equal-split       whole-film, sequential equal-split         cap-share
 max_bridge_volume_factor  None (scene)      None (scene)           0.03 (min r)^3      None
 rupture_rule              to-films          to-bridges (chi = 1)   fill-deficits       proportional-exchange
+event_order               form-first        form-first             rupture-first       form-first
+force_at_formation        False             False                  False               True
 ========================  ================  =====================  ==================  ======================
 
+``liggghts-manual`` is LIGGGHTS' documentation page of easo/capillary/viscous rather than what LIGGGHTS 3.8
+computes: the contact angle as given, film-fraction formation (0.05 of each film), no force at formation.
 Where each entry comes from is written next to each preset below and in docs/liquid.md. The
-formation and rupture rule names are those of ``wetdem.liquid_rules`` (implemented in ``wetdem.liquid``);
-``film-fraction`` and ``proportional-exchange`` name the LIGGGHTS easo behaviour.
+formation and rupture rule names are those of ``wetdem.liquid_rules`` (implemented in ``wetdem.liquid``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
 from .capillary_laws import LAWS, OVERLAP_MODES, RADIUS_CONVENTIONS, RUPTURE_IDS, lookup
-from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
+from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 
 __all__ = ["Dialect", "DIALECTS", "get_dialect"]
+
+#: contact angle rule name → the angle [rad] the force law and the rupture distance see for a scene's θ [rad]
+CONTACT_ANGLE_RULES = {
+    "as-given": lambda theta: theta,
+    "half-product": lambda theta: 0.5 * theta * theta,   # LIGGGHTS 3.8: θ_ij = ½ θ_i θ_j, with θ_i = θ_j = θ
+}
 
 
 @dataclass(frozen=True)
@@ -50,6 +60,9 @@ class Dialect:
         Whether the viscous part of the normal contact force may pull (True), or the total
         elastic + viscous normal force is clipped at 0 (False; YADE's ViscoelasticPM, which gives
         e = 0.8838 instead of 0.8808 for the seed parameters).
+    contact_angle_rule:
+        The angle the force law and the rupture distance see (a key of :data:`CONTACT_ANGLE_RULES`):
+        ``as-given`` the scene's θ; ``half-product`` ½ θ² (θ in radians; LIGGGHTS 3.8 takes ½ θ_i θ_j).
     rupture_criterion:
         Rupture gap s_c (a key of ``capillary_laws.RUPTURE_IDS``): ``lian`` or ``willett-15``.
     rupture_cap_ratio:
@@ -57,12 +70,15 @@ class Dialect:
         range r * maxSeparationDistanceRatio, recommended 1.1, so the cap ratio is 0.1).
     formation_rule:
         How a bridge takes liquid on first contact (a key of ``liquid_rules.FORMATION_RULES``).
+    force_at_formation:
+        Whether a new bridge pulls already in the force evaluation that finds the first touch (LIGGGHTS);
+        otherwise its force starts one step later (the event pass forms it after that force pass).
     formation_order:
         ``batched`` (shares computed from the films at the start of the event pass, order
         independent) or ``sequential`` (each formation in pair order sees the films left by the
         previous ones).
     bridge_volume_fraction:
-        For ``film-fraction`` formation: V_b = fraction * (V_f,i + V_f,j), recomputed each step.
+        For ``film-fraction`` formation: V_b = fraction * (V_f,i + V_f,j), taken at formation.
     max_bridge_volume_factor:
         If not None, V_max = factor * min(r1, r2)^3 (YADE: 0.03); None: the scene's
         ``liquid.max_bridge_volume``.
@@ -71,6 +87,10 @@ class Dialect:
     rupture_bridge_fraction:
         For ``to-bridges``: the fraction chi of each particle's half spread over its other wet
         bridges (the rest, and any excess over V_max, go to the film).
+    event_order:
+        ``form-first`` (the formations of a step, then its ruptures) or ``rupture-first`` (the liquid of
+        the ruptured bridges goes back first and the new bridges take from those films; YADE's
+        LiqControl); a key of ``liquid_rules.EVENT_ORDERS``.
     soulie_effective_radius:
         For the ``soulie`` law: use R_h (the convention's radius) in place of both sqrt(r1 r2) and
         R2 = max(r1, r2) (YADE's variant) instead of the raw radii (Soulié 2006, LIGGGHTS).
@@ -85,14 +105,17 @@ class Dialect:
     radius_convention: str
     overlap_mode: str
     normal_tension: bool
+    contact_angle_rule: str
     rupture_criterion: str
     rupture_cap_ratio: float | None
     formation_rule: str
     formation_order: str
+    force_at_formation: bool
     bridge_volume_fraction: float | None
     max_bridge_volume_factor: float | None
     rupture_rule: str
     rupture_bridge_fraction: float
+    event_order: str
     soulie_effective_radius: bool
     native_model: str | None
     source: str
@@ -100,10 +123,12 @@ class Dialect:
     def __post_init__(self):
         for value, table, what in ((self.radius_convention, RADIUS_CONVENTIONS, "radius convention"),
                                    (self.overlap_mode, OVERLAP_MODES, "overlap mode"),
+                                   (self.contact_angle_rule, CONTACT_ANGLE_RULES, "contact angle rule"),
                                    (self.rupture_criterion, RUPTURE_IDS, "rupture criterion"),
                                    (self.formation_rule, FORMATION_RULES, "formation rule"),
                                    (self.formation_order, FORMATION_ORDERS, "formation order"),
-                                   (self.rupture_rule, RUPTURE_RULES, "rupture rule")):
+                                   (self.rupture_rule, RUPTURE_RULES, "rupture rule"),
+                                   (self.event_order, EVENT_ORDERS, "event order")):
             lookup(value, table, what)
         if self.native_model is not None:
             lookup(self.native_model, LAWS, "capillary model")
@@ -125,6 +150,11 @@ class Dialect:
     def rupture_criterion_id(self) -> int:
         """Kernel id of :attr:`rupture_criterion`."""
         return RUPTURE_IDS[self.rupture_criterion]
+
+    def law_contact_angle(self, theta):
+        """The contact angle [rad] the force law and the rupture distance see for the scene's ``theta`` [rad]
+        (:attr:`contact_angle_rule`)."""
+        return CONTACT_ANGLE_RULES[self.contact_angle_rule](theta)
 
     def max_bridge_volume(self, r1, r2, default):
         """V_max [m^3] for a bridge between radii r1, r2: the dialect's rule, else ``default``."""
@@ -148,14 +178,17 @@ WETDEM = Dialect(
     radius_convention="harmonic",
     overlap_mode="hold-law",
     normal_tension=True,
+    contact_angle_rule="as-given",
     rupture_criterion="lian",
     rupture_cap_ratio=None,
     formation_rule="equal-split",
     formation_order="batched",
+    force_at_formation=False,
     bridge_volume_fraction=None,
     max_bridge_volume_factor=None,
     rupture_rule="to-films",
     rupture_bridge_fraction=1.0,
+    event_order="form-first",
     soulie_effective_radius=False,
     native_model=None,
     source="wetdem defaults (docs/liquid.md)",
@@ -178,14 +211,17 @@ MERCURYDPM = Dialect(
     radius_convention="harmonic",
     overlap_mode="constant",
     normal_tension=True,
+    contact_angle_rule="as-given",
     rupture_criterion="lian",
     rupture_cap_ratio=None,
     formation_rule="whole-film",
     formation_order="sequential",
+    force_at_formation=False,
     bridge_volume_fraction=None,
     max_bridge_volume_factor=None,
     rupture_rule="to-bridges",
     rupture_bridge_fraction=1.0,
+    event_order="form-first",
     soulie_effective_radius=False,
     native_model="willett-analytic",
     source="MercuryDPM LiquidMigrationWillet documentation; Roy, Luding, Weinhart NJP 2017; "
@@ -204,36 +240,49 @@ MERCURYDPM = Dialect(
 # - rupture at Willett's eq. 15, s_c = (1 + theta/2)(V^(1/3) + 0.1 V^(2/3)/R);
 # - formation: equal split of the films with V_max = 0.03 min(r)^3 per bridge (Mani 2013 as
 #   implemented in YADE); rupture: half to each film, then the film above its residue is pushed
-#   into the particle's other bridges in proportion to their room (fill-deficits).
+#   into the particle's other bridges in proportion to their room (fill-deficits);
+# - the order of LiqControl::action (YADE's pkg/dem/ViscoelasticCapillarPM.cpp, read, not copied): the
+#   liquid of the bridges that ruptured in the step goes back to the films first, the bridges that formed
+#   in it take their shares from those films, then each particle that lost a bridge pushes its film above
+#   V_min into its bridges (rupture-first). LiqControl.particleconserve is the scene's
+#   liquid.particle_conserve.
 YADE = Dialect(
     name="yade",
     radius_convention="harmonic-wall-r",
     overlap_mode="none",
     normal_tension=False,
+    contact_angle_rule="as-given",
     rupture_criterion="willett-15",
     rupture_cap_ratio=None,
     formation_rule="equal-split",
     formation_order="batched",
+    force_at_formation=False,
     bridge_volume_fraction=None,
     max_bridge_volume_factor=0.03,
     rupture_rule="fill-deficits",
     rupture_bridge_fraction=1.0,
+    event_order="rupture-first",
     soulie_effective_radius=True,
     native_model=None,
     source="YADE ViscElCapMat/ViscElCapPhys documentation; Gladkyy & Schwarze, Granular Matter "
            "2014; Mani, Kadau, Herrmann, Granular Matter 2013; Willett et al. 2000 eq. 15",
 )
 
-# liggghts: LIGGGHTS-PUBLIC 3.x "cohesion easo/capillary/viscous" (its documentation page; the
-# composition follows Easo & Wassgren, AIChE Annual Meeting 2013):
+# liggghts: what LIGGGHTS 3.8 (LIGGGHTS-PUBLIC, the Debian package 3.8.0) computes for "cohesion
+# easo/capillary/viscous", read back from the binary on a pair pulled apart (wetdem.peers.liggghts,
+# tests/test_peer_liggghts.py) and in its cohesion_model_easo_capillary_viscous.h (read, not copied):
 # - force law: Soulié 2006, F = pi gamma sqrt(ri rj) [exp(A s/R2 + B) + C], V* = V/R2^3 with R2 the
 #   larger radius -> radius convention geometric (sqrt(r1 r2)) with the raw radii for Soulié;
-# - the force is the law at s = 0 while the particles overlap; no clipping of the viscous force;
+# - the force is the law at s = 0 while the particles overlap, already in the force evaluation that
+#   finds the first touch; no clipping of the viscous force;
+# - the contact angle of a pair is ½ theta_i theta_j in radians (the law and the rupture distance);
 # - rupture at Lian's distance for the bridge volume; the interaction range
 #   r * maxSeparationDistanceRatio (recommended 1.1) caps it at 0.1 (ri + rj);
-# - bridge volume recomputed from the films at every step, Vbond = 0.05 (V_f,i + V_f,j);
-# - at break-up the liquid is shared so that both particles end with the same liquid content
-#   (volume % of solid), i.e. in proportion to particle volume (proportional-exchange).
+# - the film is surfaceLiquidContent times the solid volume; the bridge holds
+#   ½ L_i (1 - sqrt(1 - rj^2/(ri + rj)^2)) of particle i's liquid L_i and the same of j's, recomputed from
+#   the liquid whenever it changes, which the bridge does not draw down (cap-share);
+# - at break-up the bridge is shared in proportion to r^3, less what each particle put in
+#   (proportional-exchange).
 # The easo model is pair-only in LIGGGHTS (not for fix wall/gran); the wall convention here
 # (R = r) is the geometric limit used when a wetdem scene has walls.
 LIGGGHTS = Dialect(
@@ -241,14 +290,44 @@ LIGGGHTS = Dialect(
     radius_convention="geometric",
     overlap_mode="hold-law",
     normal_tension=True,
+    contact_angle_rule="half-product",
+    rupture_criterion="lian",
+    rupture_cap_ratio=0.1,
+    formation_rule="cap-share",
+    formation_order="batched",
+    force_at_formation=True,
+    bridge_volume_fraction=None,
+    max_bridge_volume_factor=None,
+    rupture_rule="proportional-exchange",
+    rupture_bridge_fraction=1.0,
+    event_order="form-first",
+    soulie_effective_radius=False,
+    native_model="soulie",
+    source="LIGGGHTS 3.8.0 (Debian), read back on a separating pair; cohesion_model_easo_capillary_viscous.h; "
+           "Soulié et al. 2006; Lian et al. 1993",
+)
+
+# liggghts-manual: the LIGGGHTS-PUBLIC documentation page of "cohesion easo/capillary/viscous" (after
+# Easo & Wassgren, AIChE Annual Meeting 2013) where it differs from what the code computes: the contact
+# angle as given (the page: the mean of the two), the bridge volume 0.05 (V_f,i + V_f,j) of the two films
+# (the page recomputes it each step; here it is taken at formation), and its force from the step after the
+# first touch. Everything else as ``liggghts``.
+LIGGGHTS_MANUAL = Dialect(
+    name="liggghts-manual",
+    radius_convention="geometric",
+    overlap_mode="hold-law",
+    normal_tension=True,
+    contact_angle_rule="as-given",
     rupture_criterion="lian",
     rupture_cap_ratio=0.1,
     formation_rule="film-fraction",
     formation_order="batched",
+    force_at_formation=False,
     bridge_volume_fraction=0.05,
     max_bridge_volume_factor=None,
     rupture_rule="proportional-exchange",
     rupture_bridge_fraction=1.0,
+    event_order="form-first",
     soulie_effective_radius=False,
     native_model="soulie",
     source="LIGGGHTS-PUBLIC documentation, gran cohesion easo/capillary/viscous; Easo & Wassgren "
@@ -256,7 +335,7 @@ LIGGGHTS = Dialect(
 )
 
 #: dialect name → preset
-DIALECTS = {d.name: d for d in (WETDEM, MERCURYDPM, YADE, LIGGGHTS)}
+DIALECTS = {d.name: d for d in (WETDEM, MERCURYDPM, YADE, LIGGGHTS, LIGGGHTS_MANUAL)}
 
 
 def get_dialect(name):

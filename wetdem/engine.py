@@ -13,7 +13,8 @@ import math
 
 from numba import njit, prange
 
-from .bridge_law import DRY, bridge_force, bridge_law, rupture_gap, touching_bridge_force, touching_needs_law
+from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
+                         touching_needs_law)
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
@@ -508,7 +509,7 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
         permute_rows(grid.cell_of, grid.order, S.i64)
         for k in range(n):
             grid.items[k] = k
-    n_pairs = build_pairs(P.pos, P.radius, P.inv_mass, params[REACH], grid, periodic, NS.start, NS.j, NS.image,
+    n_pairs = build_pairs(P.pos, P.radius, P.carrier, params[REACH], grid, periodic, NS.start, NS.j, NS.image,
                           S.chunk)
     if n_pairs < 0:
         if reorder:
@@ -546,11 +547,13 @@ def rebuild(P, F, NL, NS, grid, S, params, counters, walls, periodic, liquid):
 
 @njit(cache=True)
 def forces_and_events(P, F, NL, T, params, walls, periodic, liquid):
-    """Force pass, then (wet scenes, when the force pass found any) the serial event pass."""
+    """Force pass, then (wet scenes, when the force pass found any) the serial event pass and what closes it
+    (wetdem.bridge_law.close_events)."""
     force_pass(P, F, NL, T, params, walls, periodic, liquid)
     if liquid is not None:
         if liquid.counts.sum() > 0:
-            event_pass(P.radius, NL, liquid, False)
+            pairs, n_flagged = event_pass(P.radius, NL, liquid, False)
+            close_events(P, F, NL, periodic, liquid, pairs, n_flagged)
 
 
 @njit(cache=True)

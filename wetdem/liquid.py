@@ -4,8 +4,10 @@ between them when bridges form and rupture (docs/liquid.md).
 The force pass only *finds* events: a pair that starts touching without a bridge is flagged for
 formation, a bridge whose gap reaches its rupture distance s_c(V_b) for rupture. The event pass then
 applies them serially in sorted pair order (the order of the half list), so a run is deterministic
-for a given thread count. Batched rules compute every particle's offer from the films at the start
-of the pass (order-independent within a step); every operation moves volume from one array to another,
+for a given thread count: the formations, then the ruptures (event order ``rupture-first``, YADE's
+LiqControl: the other way round), then fill-deficits' push, then the particle-wall events.
+Batched rules compute every particle's offer from the films as they are when the formations begin
+(order-independent within a step); every operation moves volume from one array to another,
 so Σ films + Σ bridges (+ wall bridges) is conserved to round-off.
 
 Formation rules
@@ -13,22 +15,25 @@ Formation rules
   step; if the two offers exceed V_max both are scaled down proportionally.
 - ``whole-film``: the same with V_min = 0 (the whole film is shared out; MercuryDPM, with
   ``formation_order = "sequential"``: each formation in pair order takes the whole current films).
-- ``film-fraction``: the bridge takes the fraction φ of each film (LIGGGHTS easo: φ = 0.05), capped.
-Rupture rules
-- ``to-films``: half of V_b to each particle's film.
-- ``own-share``: each particle gets back V_b in proportion to what it gave.
-- ``to-bridges``: of each half, the fraction χ is spread equally over that particle's other bridges
+- ``film-fraction``: the bridge takes the fraction φ of each film (LIGGGHTS' documentation: φ = 0.05),
+  capped.
+- ``cap-share``: p's share of each of its bridges is c_pq L_p (:func:`cap_fraction`), L_p = film + shares
+  its whole liquid, and follows L_p when a rupture changes it (LIGGGHTS 3.8: the bridge does not draw
+  the film down and is recomputed from it).
+Rupture rules (each particle's part of V_b is half of it, with ``own-share`` or particle_conserve its own
+share, with ``proportional-exchange`` its r³ part)
+- ``to-films``, ``own-share``, ``proportional-exchange``: the part goes to the particle's film.
+- ``to-bridges``: the fraction χ of the part is spread equally over that particle's other bridges
   (each up to V_max); the rest and any excess go to its film (MercuryDPM with χ = 1).
-- ``fill-deficits``: the half goes to the film, then the film above V_min is pushed into the particle's
-  remaining bridges in proportion to their room up to V_max (YADE).
-- ``proportional-exchange``: V_b goes back in proportion to the particles' volumes r³ (LIGGGHTS:
-  equal liquid content).
+- ``fill-deficits``: the part goes to the film; after all events of the step, the film above V_min of each
+  particle that lost a bridge is pushed into its bridges in proportion to their room up to V_max (YADE).
 In fixed-volume mode every first contact gets a bridge of V_b and no film is tracked: a rupture
 removes the bridge's liquid (the balance counts bridge liquid only).
 """
 from collections import namedtuple
 
 import math
+import os
 
 import numpy as np
 from numba import njit, types
@@ -36,7 +41,8 @@ from numba.extending import overload
 
 from . import capillary_laws
 from .dialects import resolved_switches
-from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
+from .errors import SceneError
+from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 
 Liquid = namedtuple("Liquid", [
     "film",          # (N,) m^3, film volume on each particle (stored order)
@@ -77,8 +83,9 @@ def _liquid_arrays(NL, liquid):
 GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF = range(10)
 N_LPAR = 10
 # lint
-MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE = range(9)
-N_LINT = 9
+(MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE, EVENT_ORDER,
+ FORCE_AT_FORMATION, PARTICLE_CONSERVE) = range(12)
+N_LINT = 12
 
 FIXED, MIGRATION = 1, 2
 FORM, BREAK = 1, 2
@@ -88,7 +95,8 @@ EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
 def make_liquid(scene, radii, n_chunks, n_walls):
-    """Liquid arrays for a wet scene (films from film_volume or water_content), or None when dry."""
+    """Liquid arrays for a wet scene (films from film_volume, water_content, film_volumes or film_file, in the
+    user's particle order as ``radii``), or None when dry."""
     table = scene["liquid"]
     if table["mode"] == "none":
         return None
@@ -97,7 +105,7 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     lpar = np.zeros(N_LPAR)
     lint = np.zeros(N_LINT, np.int64)
     lpar[GAMMA] = table["surface_tension"]
-    lpar[THETA] = math.radians(table["contact_angle_deg"])
+    lpar[THETA] = dialect.law_contact_angle(math.radians(table["contact_angle_deg"]))
     lpar[FIXED_VOLUME] = table["bridge_volume"] or 0.0
     lpar[V_MAX] = table["max_bridge_volume"] or 0.0
     lpar[V_MIN] = table["min_film_volume"]
@@ -114,15 +122,15 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     lint[ORDER] = FORMATION_ORDERS[sw["formation_order"]]
     lint[RUPTURE_RULE] = RUPTURE_RULES[sw["rupture_rule"]]
     lint[SOULIE_EFFECTIVE] = int(dialect.soulie_effective_radius)
+    lint[EVENT_ORDER] = EVENT_ORDERS[dialect.event_order]
+    lint[FORCE_AT_FORMATION] = int(dialect.force_at_formation)
+    lint[PARTICLE_CONSERVE] = int(table["particle_conserve"])
     # force per effective radius of a touching bridge where it depends on R alone [N/m] (0: evaluate the law)
     lpar[CONTACT_COEFF] = capillary_laws.contact_force_coefficient(lint[MODEL], lint[OVERLAP], lpar[GAMMA], lpar[THETA])
     n = len(radii)
     film = np.zeros(n)
     if lint[MODE] == MIGRATION:
-        if table["water_content"] is not None:
-            film = table["water_content"] * 4.0 / 3.0 * math.pi * radii ** 3
-        else:
-            film = np.full(n, table["film_volume"] or 0.0)
+        film = initial_films(scene, radii)
     walls = n_walls if table["wet_walls"] else 0
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
@@ -130,6 +138,46 @@ def make_liquid(scene, radii, n_chunks, n_walls):
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
+
+
+def read_film_file(path, key="liquid.film_file"):
+    """The film volumes [m^3] of a film file (.npy: a 1-D array; else text, one number per line) as a 1-D float
+    array; SceneError naming ``key`` and the path when it cannot be read, is not 1-D, or holds a value that is
+    not finite or is negative."""
+    try:
+        films = np.load(path, allow_pickle=False) if path.endswith(".npy") else np.loadtxt(path, ndmin=1)
+    except Exception as exc:      # unreadable, not a .npy, text that is not numbers ...
+        raise SceneError(key, f"cannot be read as film volumes: {type(exc).__name__}: {exc}", path) from None
+    films = np.asarray(films)
+    if films.ndim != 1 or films.dtype.kind not in "fiu":
+        raise SceneError(key, f"must hold one number per particle (a 1-D array); found shape {films.shape}, dtype "
+                         f"{films.dtype}", path)
+    films = films.astype(float)
+    bad = np.flatnonzero(~np.isfinite(films) | (films < 0))
+    if len(bad):
+        raise SceneError(key, f"entry {bad[0]} is {float(films[bad[0]])!r}: every film volume must be finite and "
+                         ">= 0 [m^3]", path)
+    return films
+
+
+def initial_films(scene, radii):
+    """The initial film volume of each particle [m^3] (user order, as ``radii``) from the scene's one film key:
+    film_volume (the same for all), water_content w (w 4/3 π r³), film_volumes or film_file (one each; a
+    SceneError naming the key when the count is not one per particle)."""
+    table = scene["liquid"]
+    n = len(radii)
+    if table["water_content"] is not None:
+        return table["water_content"] * 4.0 / 3.0 * math.pi * radii ** 3
+    if table["film_volumes"] is not None:
+        key, films = "liquid.film_volumes", np.array(table["film_volumes"], float)
+    elif table["film_file"] is not None:
+        key = "liquid.film_file"
+        films = read_film_file(os.path.join(scene.base_dir, table["film_file"]), key)
+    else:
+        return np.full(n, table["film_volume"] or 0.0)
+    if len(films) != n:
+        raise SceneError(key, f"must hold one film volume per particle ({n})", f"{len(films)} values")
+    return films
 
 
 def largest_rupture_distance(scene, radii):
@@ -146,7 +194,7 @@ def largest_rupture_distance(scene, radii):
         volume = dialect.max_bridge_volume_factor * r_big ** 3
     else:
         volume = table["max_bridge_volume"]
-    theta = math.radians(table["contact_angle_deg"])
+    theta = dialect.law_contact_angle(math.radians(table["contact_angle_deg"]))
     # the smallest effective radius gives the largest willett-15 distance (wall with R = r included)
     return float(capillary_laws.rupture_gap(capillary_laws.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
 
@@ -158,6 +206,15 @@ def _bridge_cap(lpar, ri, rj):
         r = min(ri, rj)
         return factor * r * r * r
     return lpar[V_MAX]
+
+
+@njit(cache=True, inline="always")
+def cap_fraction(ri, rj):
+    """The part of particle i's liquid that a cap-share bridge with j holds (LIGGGHTS 3.8):
+    c_ij = ½ (1 − sqrt(1 − r_j²/(r_i + r_j)²)), the area fraction of i's surface in the cap of half-angle
+    asin(r_j/(r_i + r_j)); 2 − sqrt(3) over 4 = 0.0670 for equal spheres."""
+    q = rj / (ri + rj)
+    return 0.5 * (1.0 - math.sqrt(1.0 - q * q))
 
 
 @njit(cache=True)
@@ -175,9 +232,11 @@ def _owner(start, k):
 
 
 @njit(cache=True)
-def _collect_bridges(p, skip, nl, radius, lpar, slots_k, slots_room):
-    """p's bridges other than ``skip`` that are not rupturing in this pass, with their room to V_max.
-    Returns how many were collected (at most len(slots_k); further ones are left alone)."""
+def _collect_bridges(p, skip, nl, radius, lpar, slots_k, slots_room, forming):
+    """p's bridges other than ``skip`` that are not rupturing in this pass (with ``forming``: and the pairs
+    still flagged for formation), as 2 k + side (side 0: p is the pair's i, 1: its j) in slots_k, with their
+    room to V_max in slots_room. Returns how many were collected (at most len(slots_k); further ones are
+    left alone)."""
     start, partner, bridge, event = nl.start, nl.j, nl.bridge, nl.event
     count = 0
     for side in range(2):
@@ -185,19 +244,20 @@ def _collect_bridges(p, skip, nl, radius, lpar, slots_k, slots_room):
         hi = start[p + 1] if side == 0 else nl.rev_start[p + 1]
         for m in range(lo, hi):
             k = m if side == 0 else nl.rev_k[m]
-            if k == skip or bridge[k] <= 0.0 or event[k] == BREAK or count == slots_k.shape[0]:
+            live = bridge[k] > 0.0 or (forming and event[k] == FORM)
+            if k == skip or not live or event[k] == BREAK or count == slots_k.shape[0]:
                 continue
             other = partner[k] if side == 0 else _owner(start, k)
-            slots_k[count] = k
+            slots_k[count] = 2 * k + side
             slots_room[count] = max(_bridge_cap(lpar, radius[p], radius[other]) - bridge[k], 0.0)
             count += 1
     return count
 
 
 @njit(cache=True)
-def _spread(amount, count, slots_k, slots_room, bridge, by_room):
-    """Give ``amount`` to the collected bridges, each at most its room: in equal parts, or in
-    proportion to the rooms (``by_room``). Returns what did not fit."""
+def _spread(amount, count, slots_k, slots_room, bridge, share, by_room):
+    """Give ``amount`` to the collected bridges (and to the giver's share of each), each at most its room: in
+    equal parts, or in proportion to the rooms (``by_room``). Returns what did not fit."""
     if count == 0 or amount <= 0.0:
         return amount
     total_room = 0.0
@@ -209,35 +269,87 @@ def _spread(amount, count, slots_k, slots_room, bridge, by_room):
             g = slots_room[m] if amount >= total_room else amount * slots_room[m] / total_room
         else:
             g = min(amount / count, slots_room[m])
-        bridge[slots_k[m]] += g
+        k, side = slots_k[m] // 2, slots_k[m] % 2
+        bridge[k] += g
+        share[k, side] += g
         given += g
     return amount - given
 
 
 @njit(cache=True)
-def _return_liquid(p, half, k, nl, film, radius, lpar, rule, slots_k, slots_room):
-    """Particle p's part ``half`` of ruptured bridge k goes back by the rupture ``rule``."""
+def _follow_liquid(p, nl, film, radius, lpar, slots_k, slots_room):
+    """cap-share: p's share of each of its bridges becomes c_pq L_p (:func:`cap_fraction`), L_p its whole
+    liquid (film + shares), so the shares follow L_p and the film holds the rest. Where Σ c_pq > 1 (more than
+    14 bridges on equal spheres; LIGGGHTS then counts more liquid in the bridges than the particle holds) the
+    shares are scaled to sum to L_p; each share is at most its geometric part c_pq/(c_pq + c_qp) of V_max.
+    Bridges flagged for rupture in this pass count in L_p but keep their shares; pairs still flagged for
+    formation are included."""
+    count = _collect_bridges(p, -1, nl, radius, lpar, slots_k, slots_room, True)
+    start, partner, bridge, share, event = nl.start, nl.j, nl.bridge, nl.share, nl.event
+    total = film[p]
+    claimed = 0.0
+    for side in range(2):        # the bridges about to rupture still hold their shares
+        lo = start[p] if side == 0 else nl.rev_start[p]
+        hi = start[p + 1] if side == 0 else nl.rev_start[p + 1]
+        for m in range(lo, hi):
+            k = m if side == 0 else nl.rev_k[m]
+            if event[k] == BREAK:
+                total += share[k, side]
+                other = partner[k] if side == 0 else _owner(start, k)
+                claimed += cap_fraction(radius[p], radius[other])
+    for m in range(count):
+        k, side = slots_k[m] // 2, slots_k[m] % 2
+        other = partner[k] if side == 0 else _owner(start, k)
+        slots_room[m] = cap_fraction(radius[p], radius[other])
+        total += share[k, side]
+        claimed += slots_room[m]
+    scale = 1.0 / claimed if claimed > 1.0 else 1.0
+    for m in range(count):
+        k, side = slots_k[m] // 2, slots_k[m] % 2
+        other = partner[k] if side == 0 else _owner(start, k)
+        c = slots_room[m]
+        limit = _bridge_cap(lpar, radius[p], radius[other]) * c / (c + cap_fraction(radius[other], radius[p]))
+        new = min(c * scale * total, limit)
+        change = new - share[k, side]
+        share[k, side] = new
+        bridge[k] += change
+        film[p] -= change
+    if film[p] < 0.0:            # round-off of shares scaled to sum to L_p (a few ulp of it)
+        film[p] = 0.0
+
+
+@njit(cache=True)
+def _return_liquid(p, part, k, nl, film, radius, lpar, rule, slots_k, slots_room):
+    """Particle p's part ``part`` of ruptured bridge k goes back by the rupture ``rule``: to-bridges spreads
+    the fraction χ of it over p's other bridges, every other rule gives it to the film (fill-deficits pushes
+    the film on afterwards, :func:`_fill_deficits`)."""
     if rule == RUPTURE_RULE_IDS_TO_BRIDGES:
         chi = lpar[CHI]
-        count = _collect_bridges(p, k, nl, radius, lpar, slots_k, slots_room)
-        left = _spread(chi * half, count, slots_k, slots_room, nl.bridge, False)
-        film[p] += left + (1.0 - chi) * half
-    elif rule == RUPTURE_RULE_IDS_FILL_DEFICITS:
-        film[p] += half
-        spare = film[p] - lpar[V_MIN]
-        if spare > 0.0:
-            count = _collect_bridges(p, k, nl, radius, lpar, slots_k, slots_room)
-            left = _spread(spare, count, slots_k, slots_room, nl.bridge, True)
-            film[p] -= spare - left
+        count = _collect_bridges(p, k, nl, radius, lpar, slots_k, slots_room, False)
+        left = _spread(chi * part, count, slots_k, slots_room, nl.bridge, nl.share, False)
+        film[p] += left + (1.0 - chi) * part
     else:
-        film[p] += half
+        film[p] += part
+
+
+@njit(cache=True)
+def _fill_deficits(p, nl, film, radius, lpar, slots_k, slots_room):
+    """fill-deficits: p's film above V_min goes into its bridges in proportion to their room up to V_max
+    (YADE's LiqControl::updateLiquid)."""
+    spare = film[p] - lpar[V_MIN]
+    if spare > 0.0:
+        count = _collect_bridges(p, -1, nl, radius, lpar, slots_k, slots_room, False)
+        left = _spread(spare, count, slots_k, slots_room, nl.bridge, nl.share, True)
+        film[p] -= spare - left
 
 
 RUPTURE_RULE_IDS_TO_BRIDGES = RUPTURE_RULES["to-bridges"]
 RUPTURE_RULE_IDS_FILL_DEFICITS = RUPTURE_RULES["fill-deficits"]
 RULE_OWN_SHARE = RUPTURE_RULES["own-share"]
 RULE_PROPORTIONAL = RUPTURE_RULES["proportional-exchange"]
-FORM_EQUAL, FORM_WHOLE, FORM_FRACTION = 0, 1, 2
+FORM_EQUAL, FORM_WHOLE, FORM_FRACTION, FORM_CAP_SHARE = (FORMATION_RULES[name] for name in (
+    "equal-split", "whole-film", "film-fraction", "cap-share"))
+RUPTURE_FIRST = EVENT_ORDERS["rupture-first"]
 
 
 @njit(cache=True)
@@ -301,19 +413,19 @@ def _flagged_pairs(nl, liquid, scan):
 
 
 @njit(cache=True)
-def event_pass(radius, nl, liquid, scan):
-    """Apply the formations and ruptures that the force pass flagged, serially in pair order. The
-    flagged pairs come from the force chunks' event lists, or (``scan``: flags set elsewhere) from a
-    scan of the neighbour list."""
+def _formations(radius, nl, liquid, pairs, n_flagged):
+    """The formations among the flagged pairs: each particle's offer from its film at this point (batched:
+    for all its new bridges alike; sequential: the film the previous formation left), the two offers
+    scaled to V_max; cap-share gives the two particles' shares by :func:`_follow_liquid`. A formation that
+    finds no liquid makes no bridge."""
     film, film0, n_form = liquid.film, liquid.film_start, liquid.n_form
     lpar, lint = liquid.lpar, liquid.lint
     partner, bridge, share, event = nl.j, nl.bridge, nl.share, nl.event
-    slots_k, slots_room = liquid.slots_k, liquid.slots_room
-    pairs, n_flagged = _flagged_pairs(nl, liquid, scan)
     fixed = lint[MODE] == FIXED
     sequential = lint[ORDER] == 1
     rule = lint[FORMATION]
-    # formations: count each particle's new bridges and keep its film at the start of the pass
+    follow = rule == FORM_CAP_SHARE and not fixed
+    # count each particle's new bridges and keep its film at this point
     for e in range(n_flagged):
         i, k = pairs[e, 0], pairs[e, 1]
         if event[k] == FORM:
@@ -331,8 +443,12 @@ def event_pass(radius, nl, liquid, scan):
         i, k = pairs[e, 0], pairs[e, 1]
         if event[k] != FORM:
             continue
-        event[k] = 0
         j = partner[k]
+        if follow:
+            _follow_liquid(i, nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
+            _follow_liquid(j, nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
+            continue
+        event[k] = 0
         if fixed:
             v = lpar[FIXED_VOLUME]
             liquid.tally[0] += 1
@@ -356,8 +472,25 @@ def event_pass(radius, nl, liquid, scan):
         share[k, 1] = oj
         film[i] -= oi
         film[j] -= oj
-    # ruptures
+    if follow:
+        for e in range(n_flagged):
+            k = pairs[e, 1]
+            if event[k] == FORM:
+                event[k] = 0
+                if bridge[k] > 0.0:
+                    liquid.tally[0] += 1
+
+
+@njit(cache=True)
+def _ruptures(radius, nl, liquid, pairs, n_flagged):
+    """The ruptures among the flagged pairs: each particle's part of V_b (half; with own-share or
+    particle_conserve in proportion to what it gave; proportional-exchange in proportion to r³) goes back by
+    the rupture rule (:func:`_return_liquid`); in fixed mode the liquid is removed."""
+    film, lpar, lint = liquid.film, liquid.lpar, liquid.lint
+    partner, bridge, share, event = nl.j, nl.bridge, nl.share, nl.event
+    fixed = lint[MODE] == FIXED
     rrule = lint[RUPTURE_RULE]
+    own = rrule == RULE_OWN_SHARE or lint[PARTICLE_CONSERVE] != 0
     for e in range(n_flagged):
         i, k = pairs[e, 0], pairs[e, 1]
         if event[k] != BREAK:
@@ -372,21 +505,65 @@ def event_pass(radius, nl, liquid, scan):
         share[k, 1] = 0.0
         if fixed:
             continue
-        if rrule == RULE_OWN_SHARE and si + sj > 0.0:
+        if own and si + sj > 0.0:
             gi = v * si / (si + sj)
-            film[i] += gi
-            film[j] += v - gi
         elif rrule == RULE_PROPORTIONAL:
             wi = radius[i] ** 3
             gi = v * wi / (wi + radius[j] ** 3)
-            film[i] += gi
-            film[j] += v - gi
         else:
-            _return_liquid(i, 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
-            _return_liquid(j, v - 0.5 * v, k, nl, film, radius, lpar, rrule, slots_k, slots_room)
-    if not scan and liquid.counts[:, 1].sum() == 0:
+            gi = 0.5 * v
+        _return_liquid(i, gi, k, nl, film, radius, lpar, rrule, liquid.slots_k, liquid.slots_room)
+        _return_liquid(j, v - gi, k, nl, film, radius, lpar, rrule, liquid.slots_k, liquid.slots_room)
+
+
+@njit(cache=True)
+def event_pass(radius, nl, liquid, scan):
+    """Apply the formations and ruptures that the force pass flagged, serially in pair order: the
+    formations, then the ruptures (``rupture-first``: the other way round), then fill-deficits' push of
+    every particle that lost a bridge, then the particle-wall events. The flagged pairs come from the force
+    chunks' event lists, or (``scan``: flags set elsewhere) from a scan of the neighbour list; they are
+    returned, (i, k) and their number, for :func:`follow_ruptures` and the forces at formation
+    (``wetdem.bridge_law.close_events``)."""
+    film, lpar, lint = liquid.film, liquid.lpar, liquid.lint
+    pairs, n_flagged = _flagged_pairs(nl, liquid, scan)
+    fixed = lint[MODE] == FIXED
+    if lint[EVENT_ORDER] == RUPTURE_FIRST:
+        _ruptures(radius, nl, liquid, pairs, n_flagged)
+        _formations(radius, nl, liquid, pairs, n_flagged)
+    else:
+        _formations(radius, nl, liquid, pairs, n_flagged)
+        _ruptures(radius, nl, liquid, pairs, n_flagged)
+    if lint[RUPTURE_RULE] == RUPTURE_RULE_IDS_FILL_DEFICITS and not fixed:
+        for e in range(n_flagged):       # a ruptured pair no longer touches (a rupture needs a gap)
+            i, k = pairs[e, 0], pairs[e, 1]
+            if nl.touch[k] == 0:
+                _fill_deficits(i, nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
+                _fill_deficits(nl.j[k], nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
+    if scan or liquid.counts[:, 1].sum() > 0:
+        _wall_events(radius, liquid)
+    return pairs, n_flagged
+
+
+@njit(cache=True)
+def follow_ruptures(radius, nl, liquid, pairs, n_flagged):
+    """cap-share: the shares of the particles that lost a bridge in the event pass follow their new liquid
+    (:func:`_follow_liquid`); run after the forces at formation, which see the volumes before the pass's
+    ruptures, as LIGGGHTS' force pass does."""
+    if liquid.lint[FORMATION] != FORM_CAP_SHARE or liquid.lint[MODE] == FIXED:
         return
-    # particle-wall bridges: formed from the particle film only, returned to it whole
+    for e in range(n_flagged):
+        i, k = pairs[e, 0], pairs[e, 1]
+        if nl.touch[k] == 0:
+            _follow_liquid(i, nl, liquid.film, radius, liquid.lpar, liquid.slots_k, liquid.slots_room)
+            _follow_liquid(nl.j[k], nl, liquid.film, radius, liquid.lpar, liquid.slots_k, liquid.slots_room)
+
+
+@njit(cache=True)
+def _wall_events(radius, liquid):
+    """Particle-wall bridges: formed from the particle film only (above V_min, up to V_max), returned to it
+    whole; fixed mode: V_b on formation, removed at rupture."""
+    film, lpar = liquid.film, liquid.lpar
+    fixed = liquid.lint[MODE] == FIXED
     wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
     for i in range(wall_bridge.shape[0]):
         for w in range(wall_bridge.shape[1]):

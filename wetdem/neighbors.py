@@ -121,14 +121,14 @@ def bin_particles(pos, grid, n_cells):
 
 
 @njit(cache=True, inline="always")
-def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, pos, grid, partner, image, count,
+def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, carrier, reach, pos, grid, partner, image, count,
                limit):
     """Append the pairs of i with the particles j > i of one cell that lie within r_i + r_j + reach of
-    the point d (i's centre, or its image); pairs of two fixed particles are skipped. Returns the count
-    (entries at ``limit`` and beyond only counted)."""
+    the point d (i's centre, or its image); pairs of two rough-wall particles (``carrier`` >= 0) are skipped.
+    Returns the count (entries at ``limit`` and beyond only counted)."""
     for k in range(grid.cell_start[cell], grid.cell_start[cell + 1]):
         j = grid.items[k]
-        if j <= i or (fixed and inv_mass[j] == 0.0):
+        if j <= i or (fixed and carrier[j] >= 0):
             continue
         e0 = d0 - pos[j, 0]
         e1 = d1 - pos[j, 1]
@@ -143,7 +143,7 @@ def _scan_cell(cell, i, d0, d1, d2, code, fixed, ri, radius, inv_mass, reach, po
 
 
 @njit(cache=True)
-def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner, image, count, limit):
+def _seam_scan(i, q0, q1, q2, code, radius, carrier, reach, pos, grid, partner, image, count, limit):
     """Pairs of i with the particles j > i near the point q (i's centre turned across a seam): their
     distance |q − x_j| is the distance from i to j's image of code ``code``. Returns the new count."""
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
@@ -151,21 +151,21 @@ def _seam_scan(i, q0, q1, q2, code, radius, inv_mass, reach, pos, grid, partner,
     cy = _cell_coord(q1, grid.origin[1], grid.size[1], ny)
     cz = _cell_coord(q2, grid.origin[2], grid.size[2], nz)
     ri = radius[i]
-    fixed = inv_mass[i] == 0.0
+    fixed = carrier[i] >= 0
     for z in range(max(cz - 1, 0), min(cz + 2, nz)):
         for y in range(max(cy - 1, 0), min(cy + 2, ny)):
             for x in range(max(cx - 1, 0), min(cx + 2, nx)):
-                count = _scan_cell((z * ny + y) * nx + x, i, q0, q1, q2, code, fixed, ri, radius, inv_mass, reach,
+                count = _scan_cell((z * ny + y) * nx + x, i, q0, q1, q2, code, fixed, ri, radius, carrier, reach,
                                    pos, grid, partner, image, count, limit)
     return count
 
 
 @njit(cache=True, inline="always")
-def _particle_pairs(i, pos, radius, inv_mass, reach, grid, periodic, seam_cut, ca, sa, partner, image, count, limit):
+def _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, count, limit):
     """Append the pairs (i, j > i) of particle i: the 27 cells around its own, through the periodic box
     faces, and (``seam_cut`` > 0: r_largest + reach in a sector) across the seams. Returns the count."""
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
-    fixed = inv_mass[i] == 0.0
+    fixed = carrier[i] >= 0
     c = grid.cell_of[i]
     cx = c % nx
     cy = (c // nx) % ny
@@ -210,26 +210,26 @@ def _particle_pairs(i, pos, radius, inv_mass, reach, grid, periodic, seam_cut, c
                         d0 -= periodic.shift[code, 0]
                         d1 -= periodic.shift[code, 1]
                         d2 -= periodic.shift[code, 2]
-                count = _scan_cell((z * ny + y) * nx + x, i, d0, d1, d2, code, fixed, ri, radius, inv_mass,
+                count = _scan_cell((z * ny + y) * nx + x, i, d0, d1, d2, code, fixed, ri, radius, carrier,
                                    reach, pos, grid, partner, image, count, limit)
     if seam_cut > 0.0:
         # i near the seam φ = 0 meets j near φ = α through j's image turned by −α, and i near the
         # seam φ = α meets j near φ = 0 through j's image turned by +α
         cut = ri + seam_cut
         if _seam_distance(xi0, xi1, 1.0, 0.0) < cut:
-            count = _seam_scan(i, ca * xi0 - sa * xi1, sa * xi0 + ca * xi1, xi2, ROTATE_BACK, radius, inv_mass,
+            count = _seam_scan(i, ca * xi0 - sa * xi1, sa * xi0 + ca * xi1, xi2, ROTATE_BACK, radius, carrier,
                                reach, pos, grid, partner, image, count, limit)
         if _seam_distance(xi0, xi1, ca, sa) < cut:
-            count = _seam_scan(i, ca * xi0 + sa * xi1, -sa * xi0 + ca * xi1, xi2, ROTATE_ON, radius, inv_mass,
+            count = _seam_scan(i, ca * xi0 + sa * xi1, -sa * xi0 + ca * xi1, xi2, ROTATE_ON, radius, carrier,
                                reach, pos, grid, partner, image, count, limit)
     return count
 
 
 @njit(cache=True, parallel=True)
-def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, image, chunk_count):
+def build_pairs(pos, radius, carrier, reach, grid, periodic, start, partner, image, chunk_count):
     """Half Verlet list of all pairs i < j with |x_i − x_j| < r_i + r_j + reach (full 27-cell stencil),
-    through the periodic box faces or the seams of a sector; pairs of two fixed particles are left out
-    (they exert nothing on each other that could move them).
+    through the periodic box faces or the seams of a sector; pairs of two rough-wall particles (``carrier``
+    >= 0: moved by their walls) are left out (they exert nothing on each other that could move them).
 
     The particles are split into C = len(chunk_count) equal index ranges, scanned in parallel, each
     into its own 1/C of the pair arrays; then the regions are closed up in chunk order. Each particle's
@@ -255,7 +255,7 @@ def build_pairs(pos, radius, inv_mass, reach, grid, periodic, start, partner, im
         count = base
         for i in range(n * c // n_chunks, n * (c + 1) // n_chunks):
             start[i] = count
-            count = _particle_pairs(i, pos, radius, inv_mass, reach, grid, periodic, seam_cut, ca, sa, partner,
+            count = _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
                                     image, count, limit)
         chunk_count[c] = count - base
     largest = 0

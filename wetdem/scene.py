@@ -26,7 +26,7 @@ from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
 
 @dataclass(frozen=True)
 class Key:
-    """One scene key: ``kind`` is float, int, bool, str, choice, vec3, floats, vec3s, strs or path."""
+    """One scene key: ``kind`` is float, int, bool, str, choice, vec3, floats, ints, vec3s, strs or path."""
 
     kind: str
     unit: str = ""
@@ -142,6 +142,11 @@ SCHEMA = Table({
                            modes=("migration",)),
         "water_content": Key("float", "1", "migration: initial film as liquid volume per solid volume "
                              "(instead of film_volume)", low=0.0, modes=("migration",)),
+        "film_volumes": Key("floats", "m^3", "migration: initial film volume of each particle, in the particles' "
+                            "order (instead of film_volume)", low=0.0, modes=("migration",)),
+        "film_file": Key("path", doc="migration: a file of the initial film volume of each particle [m^3], in the "
+                         "particles' order: .npy (one 1-D array) or text (one number per line); instead of "
+                         "film_volume", modes=("migration",)),
         "max_bridge_volume": Key("float", "m^3", "V_max: largest bridge (migration)", positive=True,
                                  modes=("migration",)),
         "min_film_volume": Key("float", "m^3", "V_min: residual film never shared (migration)", 0.0, low=0.0,
@@ -157,6 +162,10 @@ SCHEMA = Table({
                             default="auto", choices=("auto", *RUPTURE_RULES), modes=("migration",)),
         "bridge_fraction": Key("float", "1", "to-bridges: fraction χ of each half spread over the other bridges; "
                                "auto: the dialect's", "auto", low=0.0, high=1.0, auto=True, modes=("migration",)),
+        "particle_conserve": Key("bool", doc="a ruptured bridge gives each particle back its own share (what it "
+                                 "gave at formation and pushed in since) instead of half (YADE's "
+                                 "LiqControl.particleconserve); with to-films, to-bridges, fill-deficits",
+                                 default=False, modes=("migration",)),
         "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False,
                          modes=WET),
     }),
@@ -168,6 +177,9 @@ SCHEMA = Table({
         "velocities": Key("vec3s", "m/s", "initial velocities (default 0)"),
         "angular_velocities": Key("vec3s", "rad/s", "initial angular velocities (default 0)"),
         "species": Key("strs", doc="species name per particle (or one name for all)"),
+        "kinematic": Key("ints", "1", "indices of the particles that move at their initial velocity and spin "
+                         "(particles.velocities, angular_velocities or the start state's; zero: held fixed) "
+                         "whatever the forces on them", low=0),
         "count": Key("int", "1", "number of generated particles", low=1, high=10 ** 10),
         "radius_min": Key("float", "m", "generated radii: lower bound", positive=True),
         "radius_max": Key("float", "m", "generated radii: upper bound", positive=True),
@@ -311,8 +323,12 @@ def _check_value(path, spec, v):
     if kind == "floats":
         if not isinstance(v, (list, tuple)) or not v:
             raise SceneError(path, f"must be a non-empty list of numbers [{spec.unit}]", v)
-        return [_check_float(f"{path}[{i}]", Key("float", spec.unit, positive=spec.positive), x)
+        return [_check_float(f"{path}[{i}]", Key("float", spec.unit, positive=spec.positive, low=spec.low), x)
                 for i, x in enumerate(v)]
+    if kind == "ints":
+        if not isinstance(v, (list, tuple)):
+            raise SceneError(path, "must be a list of integers", v)
+        return [_check_value(f"{path}[{i}]", Key("int", spec.unit, low=spec.low), x) for i, x in enumerate(v)]
     if kind == "vec3s":
         if not isinstance(v, (list, tuple)) or not v:
             raise SceneError(path, f"must be a non-empty list of [x, y, z] [{spec.unit}]", v)
@@ -410,18 +426,27 @@ class Scene:
 
     def to_toml(self, relative_to=None):
         """The resolved scene as TOML text (written next to every run's outputs). With ``relative_to`` (a
-        folder), particles.start is written relative to that folder where it can be (same drive), so a
-        run folder moved together with its start file stays valid."""
+        folder), the files it names (particles.start, liquid.film_file) are written relative to that folder
+        where they can be (same drive), so a run folder moved together with those files stays valid."""
         data = self.data
-        start = data["particles"]["start"]
-        if relative_to is not None and start is not None:
-            path = os.path.abspath(os.path.join(self.base_dir, start))
+        if relative_to is None:
+            return dumps(data)
+        for table, key in PATH_KEYS:
+            given = data[table][key]
+            if given is None:
+                continue
+            path = os.path.abspath(os.path.join(self.base_dir, given))
             try:
-                start = os.path.relpath(path, os.path.abspath(relative_to))
+                given = os.path.relpath(path, os.path.abspath(relative_to))
             except ValueError:          # another drive: only the absolute path names it
-                start = path
-            data = dict(data, particles=dict(data["particles"], start=start))
+                given = path
+            data = dict(data, **{table: dict(data[table], **{key: given})})
         return dumps(data)
+
+
+#: (table, key) of every file a scene names, relative to the scene's folder
+PATH_KEYS = tuple((table, key) for table, spec in SCHEMA.keys.items() if isinstance(spec, Table)
+                  for key, k in spec.keys.items() if isinstance(k, Key) and k.kind == "path")
 
 
 def _plain(v):
@@ -596,6 +621,15 @@ def _check_consistency(d, base_dir):
         path = os.path.join(base_dir, parts["start"])
         if not os.path.isfile(path):
             raise SceneError("particles.start", "file not found", parts["start"])
+    film_file = d["liquid"]["film_file"]
+    if film_file is not None and not os.path.isfile(os.path.join(base_dir, film_file)):
+        raise SceneError("liquid.film_file", "file not found", film_file)
+    kinematic = parts["kinematic"] or []
+    if len(set(kinematic)) != len(kinematic):
+        raise SceneError("particles.kinematic", "lists a particle twice", kinematic)
+    if explicit and kinematic and max(kinematic) >= len(parts["positions"]):
+        raise SceneError("particles.kinematic", f"indices must lie in 0..{len(parts['positions']) - 1} (one per "
+                         "position)", max(kinematic))
     spec = parts["species"]
     if spec is not None:
         for s in ([spec] if isinstance(spec, str) else spec):
@@ -660,6 +694,10 @@ def check_mode_keys(table):
                              f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
 
 
+#: the [liquid] keys that give the initial films in migration mode (exactly one of them)
+FILM_KEYS = ("film_volume", "water_content", "film_volumes", "film_file")
+
+
 def check_liquid_table(scene):
     """Consistency of [liquid] beyond the per-key checks (raises SceneError naming the key): no key the mode
     ignores, the volumes each mode needs."""
@@ -671,14 +709,30 @@ def check_liquid_table(scene):
     if mode == "fixed" and not table["bridge_volume"]:
         raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
     if mode == "migration":
-        if table["film_volume"] is not None and table["water_content"] is not None:
-            raise SceneError("liquid.water_content", "give either film_volume or water_content, not both")
-        if table["film_volume"] is None and table["water_content"] is None:
-            raise SceneError("liquid.film_volume", "migration mode needs film_volume [m^3] or water_content [1]")
+        given = [name for name in FILM_KEYS if table[name] is not None]
+        if len(given) > 1:
+            raise SceneError(f"liquid.{given[1]}", f"give one of {', '.join(FILM_KEYS)}, not both {given[0]} and "
+                             f"{given[1]}")
+        if not given:
+            raise SceneError("liquid.film_volume", "migration mode needs film_volume [m^3], water_content [1], "
+                             "film_volumes [m^3 each] or film_file")
+        parts = scene["particles"]
+        if table["film_volumes"] is not None and parts["positions"] is not None and parts["start"] is None \
+                and len(table["film_volumes"]) != len(parts["positions"]):
+            raise SceneError("liquid.film_volumes", f"must have one entry per position ({len(parts['positions'])})",
+                             f"{len(table['film_volumes'])} entries")
         sw, dialect = resolved_switches(table)
         if not dialect.max_bridge_volume_factor and not table["max_bridge_volume"]:
             raise SceneError("liquid.max_bridge_volume", "must be > 0 [m^3] in migration mode",
                              table["max_bridge_volume"])
+        if sw["formation"] == "cap-share" and sw["rupture_rule"] in ("to-bridges", "fill-deficits"):
+            raise SceneError("liquid.rupture_rule", "cannot push liquid into other bridges with cap-share formation, "
+                             "whose shares follow each particle's liquid (the pushed liquid would go straight back); "
+                             "use to-films, own-share or proportional-exchange", sw["rupture_rule"])
+        if table["particle_conserve"] and sw["rupture_rule"] == "proportional-exchange":
+            raise SceneError("liquid.particle_conserve", "gives each particle its own share back, which "
+                             "proportional-exchange replaces by the r³ split; use to-films, to-bridges or "
+                             "fill-deficits", True)
 
 
 def read_toml(path, key):

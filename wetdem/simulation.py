@@ -157,6 +157,21 @@ def _initial_particles(scene, species_index, state=None):
     return pos, radii, vel, omega, spc, carrier, history
 
 
+def _kinematic_mask(scene, carrier):
+    """(N,) bool, user order: the particles of particles.kinematic (SceneError naming the key for an index
+    beyond the particles or on a rough-wall particle, which its wall moves)."""
+    mask = np.zeros(len(carrier), bool)
+    indices = scene["particles"]["kinematic"] or []
+    for i in indices:
+        if i >= len(carrier):
+            raise SceneError("particles.kinematic", f"indices must lie in 0..{len(carrier) - 1} (the scene has "
+                             f"{len(carrier)} particles)", i)
+        if carrier[i] >= 0:
+            raise SceneError("particles.kinematic", "names a rough-wall particle, which moves with its wall", i)
+    mask[indices] = True
+    return mask
+
+
 def settle_note(sim):
     """One line on a settling that did not reach its threshold (empty when it did or there was none)."""
     if sim.settled is not False:
@@ -208,8 +223,8 @@ class Simulation:
             pos, radii, vel, omega, spc, carrier, history = _initial_particles(self.scene, species_index, restart)
         density = np.array([s["density"] for s in self.scene.species])[spc]
         mass = density * 4.0 / 3.0 * math.pi * radii ** 3
-        free = carrier < 0
         n = len(radii)
+        free = (carrier < 0) & ~_kinematic_mask(self.scene, carrier)
         self.threads = choose_threads(self._requested_threads, n)
         numba.set_num_threads(self.threads)
         self.P = Particles(pos=np.ascontiguousarray(pos), vel=np.ascontiguousarray(vel),
@@ -366,11 +381,13 @@ class Simulation:
     def _wet_existing_contacts(self):
         """A wet run started from a dry state: every contact that already touches forms its bridge now,
         by the scene's formation rule, as if it had just touched."""
+        from .bridge_law import close_events
         from .liquid import FORM, event_pass
         n_pairs = self.NL.start[-1]
         touching = self.NL.touch[:n_pairs] == 1
         self.NL.event[:n_pairs][touching] = FORM
-        event_pass(self.P.radius, self.NL, self.liquid, True)
+        pairs, n_flagged = event_pass(self.P.radius, self.NL, self.liquid, True)
+        close_events(self.P, self.F, self.NL, self.periodic, self.liquid, pairs, n_flagged)
 
     def _grow(self, needed):
         capacity = int(needed * 1.3) + 64
@@ -474,19 +491,24 @@ class Simulation:
 
     def settle(self):
         """Run until the mean kinetic energy per particle falls below particles.settle_kinetic_energy
-        (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed. The walls stand
-        still while the particles settle (a shear cell is filled at rest)."""
-        if self.walls is None:
-            self._settle()
-            return
-        spin, velocity = self.walls.spin.copy(), self.walls.velocity.copy()
-        self.walls.spin[:] = 0.0
-        self.walls.velocity[:] = 0.0
+        (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed. The walls and the
+        kinematic particles stand still while the particles settle (a shear cell is filled at rest)."""
+        held = (self.P.inv_mass == 0.0) & (self.P.carrier < 0)
+        ids, vel, omega = self.P.ids[held], self.P.vel[held].copy(), self.P.omega[held].copy()
+        self.P.vel[held] = 0.0
+        self.P.omega[held] = 0.0
+        walls = () if self.walls is None else (self.walls.spin, self.walls.velocity)
+        moving = [w.copy() for w in walls]
+        for w in walls:
+            w[:] = 0.0
         try:
             self._settle()
         finally:
-            self.walls.spin[:] = spin
-            self.walls.velocity[:] = velocity
+            for w, m in zip(walls, moving):
+                w[:] = m
+            rows = np.argsort(self.P.ids)[ids]       # the particles were re-sorted while settling
+            self.P.vel[rows] = vel
+            self.P.omega[rows] = omega
 
     def _settle(self):
         parts = self.scene["particles"]
