@@ -1,4 +1,5 @@
-"""The LIGGGHTS peer runner (wetdem/peers/liggghts.py): contact law and liquid bridges.
+"""The LIGGGHTS peer runner (wetdem/peers/liggghts.py): contact law, and the liquid bridge of LIGGGHTS 3.8
+against wetdem's ``liggghts`` dialect.
 
 Skipped when LIGGGHTS (Debian package ``liggghts``) is not installed; each start takes under a second.
 """
@@ -7,10 +8,17 @@ import shutil
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
+import wetdem
+from scenes import placed_scene
+from wetdem.capillary_laws import soulie
 from wetdem.peers import liggghts as peer
 
 pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS not installed")
+
+# the two pairs of the read-back: equal spheres with equal films, unequal spheres with unequal contents
+PAIRS = {"equal": ((1.1e-3, 1.1e-3), (0.0018, 0.0018)), "unequal": ((1.1e-3, 0.8e-3), (0.0018, 0.003))}
 
 
 def test_restitution_is_absolute_damping(tmp_path):
@@ -23,29 +31,92 @@ def test_restitution_is_absolute_damping(tmp_path):
         assert res[case]["measured"] == pytest.approx(e_abs, rel=1e-3)      # t_c/500: 0.05 % off
 
 
-def test_migration_bridge_is_what_liggghts_computes(tmp_path):
-    """The migration scene's bridge (cohesion easo/capillary/viscous), read back on two separating spheres.
+def wetdem_pair(lig):
+    """The read-back's pair in wetdem, ``liggghts`` dialect: the same spheres, contents, positions, kinematic
+    motion and dt, every step from the first force evaluation on. Returns gap [m], the attraction on the first
+    sphere [N], each particle's liquid (film + its share of the bridge) [m³] and the bridge volume [m³]."""
+    (r1, r2), liq = lig["radii"], lig["liquid"]
+    half = 0.5 * (r1 + r2 - lig["overlap"])
+    solid = 4.0 / 3.0 * math.pi * np.array([r1, r2]) ** 3
+    scene = placed_scene([[-half, 0, 0], [half, 0, 0]], [r1, r2], [[-lig["speed"], 0, 0], [lig["speed"], 0, 0]],
+                         material={"friction": 0.0}, dt=lig["dt"],
+                         liquid={"mode": "migration", "dialect": "liggghts", "model": "soulie",
+                                 "surface_tension": liq["surface_tension"],
+                                 "contact_angle_deg": liq["contact_angle_deg"],
+                                 "film_volumes": (np.array(lig["contents"]) * solid).tolist(),
+                                 "max_bridge_volume": 4e-11})
+    scene["particles"]["kinematic"] = [0, 1]
+    sim = wetdem.Simulation(scene)
+    rows = []
+    for step in range(len(lig["gap"])):
+        if step:
+            sim.advance(1)
+        x = sim.particles.positions
+        _, _, _, bridge, share = sim.history_pairs()
+        liquid = sim.particles.film_volumes + (share[0] if len(bridge) else 0.0)
+        rows.append((x[1, 0] - x[0, 0] - r1 - r2, sim.particles.forces[0, 0], *liquid, bridge.sum()))
+    rows = np.array(rows)
+    return rows[:, 0], rows[:, 1], rows[:, 2:4], rows[:, 4]
 
-    The oracle is Soulié's law (wetdem.capillary_laws.soulie, its own test checks it against the paper) with
-    what LIGGGHTS 3.8 computes rather than what its documentation page says, three differences measured
-    here: the film is surfaceLiquidContent times the solid volume (the page: % of it); the bridge takes
-    V_i (1 - sqrt(1 - r_j²/(r_i + r_j)²))/2 of each film (the page: 0.05 (V_i + V_j)); the contact angle
-    in the law and the rupture distance is θ_i θ_j / 2 in radians (the page: the mean). The rupture is at
-    Lian's distance for that volume and angle."""
-    from wetdem.capillary_laws import soulie
-    res = peer.check_capillary(workdir=tmp_path)
-    liq, r = res["liquid"], res["radius"]
-    film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * r ** 3
-    assert res["film_volume"] == pytest.approx(film)
-    volume = 2 * 0.5 * film * (1.0 - math.sqrt(1.0 - 0.25))
+
+@pytest.mark.parametrize("case", PAIRS)
+def test_migration_bridge_is_what_liggghts_computes(tmp_path, case):
+    """A pair pulled apart with films (cohesion easo/capillary/viscous), LIGGGHTS 3.8 against independent
+    oracles: Soulié's law (wetdem.capillary_laws.soulie, its own test checks it against the paper) with the
+    bridge volume ½ L_1 (1 − sqrt(1 − r_2²/(r_1 + r_2)²)) + ½ L_2 (…) of the liquid L = content × solid
+    volume, which the bridge does not draw down, the contact angle θ_1 θ_2 / 2 in radians, the rupture at
+    Lian's distance for that volume and angle, the liquid re-shared by r³ less what each gave; and the
+    documentation page's volume and angle would give another force half way to rupture."""
+    radii, contents = PAIRS[case]
+    lig = peer.check_capillary(radii=radii, contents=contents, workdir=tmp_path)
+    liq, (r1, r2) = lig["liquid"], radii
+    solid = 4.0 / 3.0 * math.pi * np.array(radii) ** 3
+    liquid = np.array(contents) * solid
+    shares = [0.5 * liquid[0] * (1 - math.sqrt(1 - (r2 / (r1 + r2)) ** 2)),
+              0.5 * liquid[1] * (1 - math.sqrt(1 - (r1 / (r1 + r2)) ** 2))]
+    volume = sum(shares)
     theta = 0.5 * math.radians(liq["contact_angle_deg"]) ** 2
-    gap, force = res["gap"], res["force"]
-    expected = np.array([soulie(s, volume, r, r, liq["surface_tension"], theta) for s in gap])
-    assert len(gap) > 500 and gap[0] < 1e-6
-    assert np.allclose(force, expected, rtol=1e-8, atol=0)
+    gap, force = lig["gap"], lig["attraction"]
+    stretch = np.flatnonzero((gap > 0) & (force != 0))
+    assert len(stretch) > 500 and gap[stretch[0]] < 1e-6 and np.all(np.diff(stretch) == 1)
+    expected = np.array([soulie(s, volume, r1, r2, liq["surface_tension"], theta) for s in gap[stretch]])
+    assert np.allclose(force[stretch], expected, rtol=1e-8, atol=0)
     s_c = (1.0 + 0.5 * theta) * volume ** (1.0 / 3.0)
-    assert gap[-1] < s_c <= res["first_gap_without_force"]
-    # the documented volume and angle would give another force half way to rupture, and fail the test above
-    mid = len(gap) // 2
-    documented = soulie(gap[mid], 0.05 * 2 * film, r, r, liq["surface_tension"], math.radians(20.0))
-    assert abs(documented / expected[mid] - 1) > 0.1
+    assert gap[stretch[-1]] < s_c <= gap[stretch[-1] + 1]
+    assert np.all(lig["content"][:stretch[-1] + 1] == contents)                # not drawn down while it lasts
+    split = r1 ** 3 / (r1 ** 3 + r2 ** 3)
+    after = np.array([liquid[0] - shares[0] + split * volume, liquid[1] - shares[1] + (1 - split) * volume])
+    np.testing.assert_allclose(lig["content"][stretch[-1] + 1:] * solid, np.tile(after, (len(gap) - stretch[-1] - 1, 1)),
+                               rtol=1e-9)
+    mid = stretch[len(stretch) // 2]
+    page_films = np.array(contents) / 100.0 * solid                      # the page: content in % of the solid
+    documented = soulie(gap[mid], 0.05 * page_films.sum(), r1, r2, liq["surface_tension"],
+                        math.radians(liq["contact_angle_deg"]))
+    assert abs(documented / force[mid] - 1) > 0.1
+
+
+@pytest.mark.parametrize("case", PAIRS)
+def test_liggghts_dialect_reproduces_liggghts(tmp_path, case):
+    """wetdem's ``liggghts`` dialect on the read-back's pair, step for step against LIGGGHTS 3.8: the force at
+    every step (touching ones with the contact force, the first touching evaluation included, and the whole
+    stretch), the bridge volume at formation (the one that gives LIGGGHTS' force half way to rupture), the
+    rupture step and gap, and each particle's liquid at every step, after the rupture too, all to 1e-6."""
+    radii, contents = PAIRS[case]
+    lig = peer.check_capillary(radii=radii, contents=contents, workdir=tmp_path)
+    gap, force, liquid, bridge = wetdem_pair(lig)
+    np.testing.assert_allclose(gap, lig["gap"], rtol=0, atol=1e-12)
+    scale = np.abs(lig["attraction"]).max()
+    np.testing.assert_allclose(force, lig["attraction"], rtol=1e-6, atol=1e-9 * scale)
+    assert force[0] == pytest.approx(lig["attraction"][0], rel=1e-6)          # the first touching evaluation
+    stretch = np.flatnonzero((lig["gap"] > 0) & (lig["attraction"] != 0))
+    ruptured = stretch[-1] + 1
+    assert np.flatnonzero(bridge == 0)[0] == ruptured and np.all(bridge[:ruptured] == bridge[0])
+    assert gap[ruptured] == pytest.approx(lig["gap"][ruptured], rel=1e-6)
+    mid = stretch[len(stretch) // 2]
+    liq, (r1, r2) = lig["liquid"], radii
+    theta = 0.5 * math.radians(liq["contact_angle_deg"]) ** 2
+    formed = brentq(lambda v: soulie(lig["gap"][mid], v, r1, r2, liq["surface_tension"], theta)
+                    - lig["attraction"][mid], 0.2 * bridge[0], 5.0 * bridge[0], xtol=1e-25, rtol=1e-14)
+    assert bridge[0] == pytest.approx(formed, rel=1e-6)
+    solid = 4.0 / 3.0 * math.pi * np.array(radii) ** 3
+    np.testing.assert_allclose(liquid, lig["content"] * solid, rtol=1e-6)

@@ -1,17 +1,22 @@
-"""The YADE peer runner (wetdem/peers/yade.py): contact law and walls.
+"""The YADE peer runner (wetdem/peers/yade.py): contact law, walls, bridges, liquid migration.
 
-Skipped when YADE (Debian package ``yade``) is not installed.  Each YADE start costs a second or
-two; the whole file runs in about ten seconds.
+Skipped when YADE (Debian package ``yade``) is not installed; the liquid-migration read-backs also when it is
+built without LIQMIGRATION (as the Debian 2023.02a package is: LiqControl does not exist there).  Each YADE
+start costs a second or two; the whole file runs in about ten seconds.
 """
+import functools
 import math
 import shutil
 
 import numpy as np
 import pytest
 
+import wetdem
+from scenes import placed_scene
 from wetdem.peers import yade as peer
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="YADE not installed")
+R = 1.1e-3
 
 
 def test_restitution_and_pair_values(tmp_path):
@@ -71,3 +76,67 @@ def test_fixed_bridge_is_the_yade_dialect(tmp_path):
     assert np.allclose(force, expected, rtol=1e-9, atol=0)
     # the first step without force lies past s_c (willett-15), the last with force before it
     assert gap[-1] < s_c <= res["first_gap_without_force"]
+
+
+@functools.cache
+def _liquid_migration():
+    return "LIQMIGRATION" in peer.yade_features()
+
+
+def _migration_cases():
+    """(positions, radii, velocities, films, steps, dt) of the read-backs: a pair pulled apart with equal and
+    with unequal films, and the three spheres of test_liquid's same-step case (A leaves B as C arrives)."""
+    speed, overlap, dt = 0.2, 1e-6, 2e-6
+    vmax = 0.03 * R ** 3
+    pair = [[-(R - overlap / 2), 0, 0], [R - overlap / 2, 0, 0]], [R, R], [[-speed, 0, 0], [speed, 0, 0]]
+    theta = math.radians(20.0)
+    s_c = (1 + theta / 2) * (vmax ** (1 / 3) + 0.1 * vmax ** (2 / 3) / R)
+    n = math.floor(s_c / (speed * dt)) + 2
+    three = ([[-(2 * R - ((n - 0.5) * speed * dt - s_c)), 0, 0], [0, 0, 0], [2 * R + (n - 0.5) * speed * dt, 0, 0]],
+             [R] * 3, [[-speed, 0, 0], [0, 0, 0], [-speed, 0, 0]])
+    return {"pair-equal": (*pair, [1e-11, 1e-11], 800, dt),
+            "pair-unequal": (*pair, [1.5e-11, 4e-12], 800, dt),
+            "three": (*three, [vmax, vmax / 3, 2 * vmax / 3], n + 20, dt)}
+
+
+def _wetdem_migration(positions, radii, velocities, films, steps, dt, conserve):
+    """The same kinematic spheres in wetdem's yade dialect: per step the centres' x, the x forces, the films
+    and the bridges {(i, j): V_b} after the step's events (from the first force evaluation on)."""
+    scene = placed_scene(positions, radii, velocities, material={"friction": 0.0}, dt=dt,
+                         liquid={"mode": "migration", "dialect": "yade", "film_volumes": films,
+                                 "particle_conserve": conserve})
+    scene["particles"]["kinematic"] = list(range(len(radii)))
+    sim = wetdem.Simulation(scene)
+    rows = []
+    for step in range(steps):
+        if step:
+            sim.advance(1)
+        pairs, volumes = sim.bridges()
+        rows.append((sim.particles.positions[:, 0], sim.particles.forces[:, 0], sim.particles.film_volumes,
+                     {tuple(sorted(p)): v for p, v in zip(pairs.tolist(), volumes)}))
+    return rows
+
+
+@pytest.mark.parametrize("case", ["pair-equal", "pair-unequal", "three"])
+@pytest.mark.parametrize("conserve", [False, True])
+def test_liquid_migration_is_liqcontrol(tmp_path, case, conserve):
+    """Kinematic spheres with films in YADE's LiqControl (ViscElCapMat, Willett analytic, V_max = 0.03 min(r)³)
+    against wetdem's yade dialect, step for step: the force at every step, the films and every bridge volume
+    after each step's events (formation, rupture and the push of the films into the other bridges, the
+    same-step case of test_liquid included), with and without particleconserve."""
+    if not _liquid_migration():
+        pytest.skip("this YADE is built without LIQMIGRATION (LiqControl does not exist; the Debian 2023.02a "
+                    "package is), so it cannot run liquid migration")
+    positions, radii, velocities, films, steps, dt = _migration_cases()[case]
+    yade = peer.check_migration(positions, radii, velocities, films, steps, dt, workdir=tmp_path,
+                                liquid={"particle_conserve": conserve})
+    ours = _wetdem_migration(positions, radii, velocities, films, steps, dt, conserve)
+    scale = np.abs(yade["fx"]).max()
+    for step, (x, fx, film, bridges) in enumerate(ours):
+        np.testing.assert_allclose(x, yade["x"][step], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fx, yade["fx"][step], rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(film, yade["films"][step], rtol=1e-9, atol=1e-24)
+        theirs = {tuple(sorted((i, j))): v for i, j, v in yade["bridges"][step] if v > 0}
+        assert bridges.keys() == theirs.keys(), step
+        for pair, v in bridges.items():
+            assert v == pytest.approx(theirs[pair], rel=1e-9), (step, pair)

@@ -80,12 +80,15 @@ def _temporary_folder(prefix):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def separating_pair(radius, speed, overlap):
-    """Packing of two equal spheres on the x axis of a periodic box, overlapping by ``overlap`` and moving
-    apart at ``speed`` each: the bridge read-backs (check_capillary in liggghts.py and yade.py)."""
-    c = 20.0 * radius
-    return {"positions": np.array([[c - radius + overlap / 2, c, c], [c + radius - overlap / 2, c, c]]),
-            "radii": np.array([radius, radius]),
+def separating_pair(radii, speed, overlap):
+    """Packing of two spheres of ``radii`` (r1, r2) [m] on the x axis of a periodic box, overlapping by
+    ``overlap`` and moving apart at ``speed`` each, the second towards +x: the bridge read-backs
+    (check_capillary in liggghts.py and yade.py)."""
+    r1, r2 = radii
+    c = 20.0 * max(r1, r2)
+    half = 0.5 * (r1 + r2 - overlap)
+    return {"positions": np.array([[c - half, c, c], [c + half, c, c]]),
+            "radii": np.array([r1, r2], float),
             "velocities": np.array([[-speed, 0.0, 0.0], [speed, 0.0, 0.0]]),
             "box_lower": np.zeros(3), "box_upper": np.full(3, 2 * c),
             "periodic": np.array([True, True, True])}

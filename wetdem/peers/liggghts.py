@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (DT_FRACTION, SEED_MATERIAL, bridge_trace, contact_time, load_packing, peer_main, peer_parser,
+from .common import (DT_FRACTION, SEED_MATERIAL, contact_time, load_packing, peer_main, peer_parser,
                      restitution_check, separating_pair, work_folder)
 
 # ----------------------------------------------------------------------------------------
@@ -107,9 +107,10 @@ run             $steps
 # Liquid films and bridges (the migration scene): cohesion easo/capillary/viscous, set up from
 # LIGGGHTS' gran_cohesion_easo_capillary_viscous page.  Every particle starts with a film of
 # surfaceLiquidContentInitial; a bridge forms on contact, pulls with Soulie's law and breaks at
-# Lian's distance, and the films of a broken bridge's particles are evened out.  The walls stay dry
+# Lian's distance, and the liquid of a broken bridge goes back to its particles.  The walls stay dry
 # (wall/gran has no cohesion), as in wetdem's benchmark scene.  What LIGGGHTS 3.8 computes differs from
-# its page in three ways, measured by check_capillary() (README "LIGGGHTS: the liquid scene").
+# its page (docs/peers.md "LIGGGHTS: the liquid scene"); wetdem's ``liggghts`` dialect is what it computes,
+# checked with check_capillary() in tests/test_peer_liggghts.py.
 LIQUID_TEMPLATE = """\
 fix             m_smin all property/global minSeparationDistanceRatio scalar $min_separation_ratio
 fix             m_smax all property/global maxSeparationDistanceRatio scalar $max_separation_ratio
@@ -436,32 +437,39 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
     return out
 
 
-def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, binary=None,
-                    workdir=None, liquid=None):
-    """The bridge force of the migration settings, read back from LIGGGHTS.
+def check_capillary(radii=(1.1e-3, 1.1e-3), contents=(0.0018, 0.0018), speed=0.05, overlap=1e-6, dt_fraction=500,
+                    binary=None, workdir=None, liquid=None):
+    """The bridge of the migration settings on a pair pulled apart, read back from LIGGGHTS.
 
-    Two equal spheres, no gravity, start overlapping by ``overlap`` (so the bridge forms) and fly
-    apart at ``speed`` each; every step's centre distance and force are dumped.  Returns the film
-    volume each particle starts with (surface_liquid_content times the solid volume), and per step
-    with the spheres apart the gap s [m] and the attraction F [N] on each (from f_x of the second
-    sphere) up to the first step without force, whose gap is ``first_gap_without_force`` (the
-    rupture; None if the force lasted to the end, 1.2 times the interaction range)."""
+    Two spheres of ``radii`` [m] with liquid contents ``contents`` (film volume per solid volume, set per atom
+    with ``set property/atom surfaceLiquidContent``) start overlapping by ``overlap`` [m], so the bridge
+    forms, and are moved apart at ``speed`` [m/s] each by ``fix move linear`` (kinematic: the forces do not
+    change their motion), no gravity, dt = t_c/``dt_fraction``, to 1.2 times the interaction range. Every
+    step from the first force evaluation (the set-up of the run, step 0) on, the centre distance, the force
+    and both contents are dumped. Returns ``gap`` (steps,) [m] (centre distance − r1 − r2), ``attraction``
+    (steps,) [N] (the x force on the first sphere: positive pulls it towards the second), ``content`` (steps,
+    2) [1], and ``radii``, ``contents``, ``speed``, ``overlap``, ``dt``, ``liquid`` (the settings used)."""
     liq = dict(MIGRATION, **(liquid or {}))
-    mat = dict(SEED_MATERIAL, gravity=0.0)
+    mat = dict(SEED_MATERIAL, gravity=0.0, mu=0.0)
     binary = binary or find_binary()
     with work_folder(workdir, "wetdem_liggghts_cap_") as workdir:
-        pack = separating_pair(radius, speed, overlap)
-        film = liq["surface_liquid_content"] * 4.0 / 3.0 * math.pi * radius ** 3
-        reach = 2.0 * radius * (liq["max_separation_ratio"] - 1.0)
-        dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
+        pack = separating_pair(radii, speed, overlap)
+        reach = sum(radii) * (liq["max_separation_ratio"] - 1.0)
+        dt = contact_time(min(radii), mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
         nsteps = int(math.ceil(1.2 * reach / (2.0 * speed) / dt))
         np.savez(workdir / "packing.npz", **pack)
         pk = load_packing(workdir / "packing.npz")
         write_data_file(workdir / "packing.data", pk, mat["density"])
-        text = make_input(pk, nsteps, dt, 0.2 * radius, 0, mat, datafile="packing.data",
+        text = make_input(pk, nsteps, dt, 0.2 * min(radii), 0, mat, datafile="packing.data",
                           processors="1 1 1", liquid=liq)
-        text = text.replace("# timed part", "dump            d all custom 1 dump.txt id x fx\n"
-                            "dump_modify     d sort id format \"%d %.17g %.17g\"\n# timed part")
+        moves = [f"group           a{k} id {k}\nfix             move{k} a{k} move linear {_f(v[0])} 0.0 0.0"
+                 for k, v in ((1, pack["velocities"][0]), (2, pack["velocities"][1]))]
+        text = text.replace("fix             integr all nve/sphere    # velocity Verlet, translation + rotation",
+                            "\n".join(moves) + "    # kinematic: moved at their velocity whatever the force")
+        # the contents per atom need the property LIGGGHTS creates at the first run (run 0, the warm-up)
+        sets = [f"set             atom {k + 1} property/atom surfaceLiquidContent {_f(c)}" for k, c in enumerate(contents)]
+        text = text.replace("# timed part", "\n".join(sets) + "\ndump            d all custom 1 dump.txt id x fx "
+                            "f_surfaceLiquidContent\ndump_modify     d sort id format \"%d %.17g %.17g %.17g\"\n# timed part")
         (workdir / "in.cap").write_text(text)
         _run_input([binary], "in.cap", workdir, 120)
         lines = (workdir / "dump.txt").read_text().splitlines()
@@ -469,11 +477,10 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
     for k, line in enumerate(lines):
         if line.startswith("ITEM: ATOMS"):
             a, b = (lines[k + 1].split(), lines[k + 2].split())
-            rows.append((float(b[1]) - float(a[1]), -float(b[2])))
-    gap, force, rupture = bridge_trace(np.array([r[0] for r in rows]) - 2.0 * radius,
-                                       np.array([r[1] for r in rows]))
-    return {"film_volume": film, "gap": gap, "force": force, "first_gap_without_force": rupture,
-            "liquid": liq, "radius": radius}
+            rows.append((float(b[1]) - float(a[1]) - sum(radii), float(a[2]), float(a[3]), float(b[3])))
+    rows = np.array(rows)
+    return {"gap": rows[:, 0], "attraction": rows[:, 1], "content": rows[:, 2:], "radii": tuple(radii),
+            "contents": tuple(contents), "speed": speed, "overlap": overlap, "dt": dt, "liquid": liq}
 
 
 def main(argv=None):

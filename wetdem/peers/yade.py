@@ -188,6 +188,53 @@ print("''' + RESULT_TAG + ''' " + json.dumps(out), flush=True)
 '''
 
 
+# The liquid-migration read-back (check_migration): kinematic spheres with films, ViscElCapMat bridges fed by
+# LiqControl (YADE built with LIQMIGRATION: State.Vf, State.Vmin, LiqControl.particleconserve). Before each
+# step the centres are recorded; after it the forces of that step, the films and the bridge volumes once
+# LiqControl has run.  Written for this module from the class reference of these classes.
+MIGRATION_SCRIPT = '''\
+# wetdem peer check: liquid migration (LiqControl) on kinematic spheres; parameters in config.json
+import json
+from yade import *
+from yade import utils
+
+cfg = json.load(open("config.json"))
+m, liq = cfg["material"], cfg["liquid"]
+O.reset()
+O.periodic = True
+O.cell.setBox(*cfg["cell"])
+mat = O.materials.append(ViscElCapMat(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"], density=m["density"],
+                                      frictionAngle=m["friction_angle"], Capillar=True, Vb=0.0,
+                                      gamma=liq["surface_tension"], theta=liq["contact_angle_deg"],
+                                      CapillarType=liq["model"]))
+ids = []
+for x, r, v, film in zip(cfg["positions"], cfg["radii"], cfg["velocities"], cfg["films"]):
+    i = O.bodies.append(utils.sphere(tuple(x), r, material=mat))
+    O.bodies[i].state.vel = tuple(v)
+    O.bodies[i].state.blockedDOFs = "xyzXYZ"      # kinematic: moved at their velocity whatever the force
+    O.bodies[i].state.Vf = film
+    O.bodies[i].state.Vmin = liq["min_film_volume"]
+    ids.append(i)
+O.engines = [
+    ForceResetter(),
+    InsertionSortCollider([Bo1_Sphere_Aabb()], verletDist=cfg["verlet_dist"]),
+    InteractionLoop([Ig2_Sphere_Sphere_ScGeom()], [Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys()],
+                    [Law2_ScGeom_ViscElCapPhys_Basic()]),
+    LiqControl(particleconserve=liq["particle_conserve"]),
+    NewtonIntegrator(damping=0.0, gravity=(0.0, 0.0, 0.0)),
+]
+O.dt = cfg["dt"]
+trace = []
+for step in range(cfg["steps"]):
+    x = [O.bodies[i].state.pos[0] for i in ids]
+    O.step()
+    trace.append({"x": x, "fx": [O.forces.f(i)[0] for i in ids], "films": [O.bodies[i].state.Vf for i in ids],
+                  "bridges": [[I.id1, I.id2, I.phys.Vb] for I in O.interactions
+                              if I.isReal and I.phys.liqBridgeCreated]})
+print("''' + RESULT_TAG + ''' " + json.dumps({"trace": trace}), flush=True)
+'''
+
+
 def yade_material(material):
     """ViscElMat values that give the pair values in ``material`` (SEED_MATERIAL keys).
 
@@ -222,6 +269,16 @@ def find_binary():
         if path:
             return path
     raise FileNotFoundError("no YADE found (apt-get install yade)")
+
+
+def yade_features(binary=None):
+    """The features YADE was built with (``yade.config.features``), e.g. LIQMIGRATION for liquid migration."""
+    with work_folder(None, "wetdem_yade_features_") as workdir:
+        (workdir / "features.py").write_text("import yade.config\nprint('FEATURES', ' '.join(yade.config.features))\n")
+        proc = subprocess.run([binary or find_binary(), "-n", "-x", "features.py"], cwd=workdir, capture_output=True,
+                              text=True, timeout=120, stdin=subprocess.DEVNULL, check=False)
+    m = re.search(r"^FEATURES (.*)$", proc.stdout, flags=re.M)
+    return m.group(1).split() if m else []
 
 
 def yade_version(binary=None):
@@ -276,11 +333,11 @@ def scene_config(pack, packing_path, steps, dt, verlet_dist, warmup, material,
     }
 
 
-def _run_script(binary, threads, workdir, config, timeout):
-    """Write config.json and the scene script into ``workdir``, run YADE, return its result."""
+def _run_script(binary, threads, workdir, config, timeout, script=SCENE_SCRIPT):
+    """Write config.json and the scene script (``script``) into ``workdir``, run YADE, return its result."""
     workdir = Path(workdir)
     (workdir / "config.json").write_text(json.dumps(config, indent=1))
-    (workdir / "scene.py").write_text(SCENE_SCRIPT)
+    (workdir / "scene.py").write_text(script)
     cmd = [binary, "-n", "-x", "-j", str(int(threads)), "scene.py"]
     env = dict(os.environ, OMP_NUM_THREADS=str(int(threads)))
     env.pop("DISPLAY", None)
@@ -462,7 +519,7 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
     mat = _material({"gravity": 0.0})
     binary = binary or find_binary()
     with work_folder(workdir, "wetdem_yade_cap_") as workdir:
-        np.savez(workdir / "packing.npz", **separating_pair(radius, speed, overlap))
+        np.savez(workdir / "packing.npz", **separating_pair((radius, radius), speed, overlap))
         pack = load_packing(workdir / "packing.npz")
         dt = contact_time(radius, mat["density"], mat["kn"], mat["gamman"]) / dt_fraction
         reach = 1.5 * (1.0 + 0.5 * math.radians(liq["contact_angle_deg"])) * liq["bridge_volume"] ** (1 / 3)
@@ -473,6 +530,44 @@ def check_capillary(radius=1.1e-3, speed=0.05, overlap=1e-6, dt_fraction=500, bi
     gap, force, rupture = bridge_trace(np.array([t[0] for t in res["trace"]]) - 2.0 * radius,
                                        np.array([-t[1][0] for t in res["trace"]]))
     return {"gap": gap, "force": force, "first_gap_without_force": rupture, "liquid": liq, "radius": radius}
+
+
+# the migration read-back's liquid settings (ViscElCapMat with LiqControl; V_max = 0.03 min(r)^3 by its vMaxCoef)
+MIGRATION = {
+    "surface_tension": 0.0206,        # N/m (wetdem's default)
+    "contact_angle_deg": 20.0,        # deg
+    "model": "Willett_analytic",      # wetdem's willett-analytic
+    "min_film_volume": 0.0,           # m^3, State.Vmin
+    "particle_conserve": False,       # LiqControl.particleconserve
+}
+
+
+def check_migration(positions, radii, velocities, films, steps, dt, binary=None, workdir=None, liquid=None):
+    """Liquid migration on kinematic spheres, read back from a YADE built with LIQMIGRATION (the Debian
+    2023.02a build is not: ``yade_features``; RuntimeError then).
+
+    ``positions`` (N, 3) [m] (inside a periodic cell of 40 largest radii, centred on its middle), ``radii``
+    (N,) [m], ``velocities`` (N, 3) [m/s] kept whatever the force (blocked degrees of freedom), ``films``
+    (N,) [m^3] (State.Vf), ``steps`` steps of ``dt`` [s], ``liquid``: overrides of MIGRATION. Returns per step
+    ``x`` (steps, N) [m] (the centres' x at the step's force evaluation), ``fx`` (steps, N) [N] (that step's
+    x force), ``films`` (steps, N) [m^3] and ``bridges`` (steps: [[i, j, V_b], ...]) after the step's events."""
+    binary = binary or find_binary()
+    if "LIQMIGRATION" not in yade_features(binary):
+        raise RuntimeError("this YADE is built without LIQMIGRATION: LiqControl does not exist")
+    liq = dict(MIGRATION, **(liquid or {}))
+    radii = np.asarray(radii, float)
+    size = 40.0 * radii.max()
+    reach = (1.0 + 0.5 * math.radians(liq["contact_angle_deg"])) * 2.0 * (0.03 * radii.max() ** 3) ** (1 / 3)
+    config = {"cell": [size] * 3, "positions": (np.asarray(positions, float) + 0.5 * size).tolist(),
+              "radii": radii.tolist(), "velocities": np.asarray(velocities, float).tolist(),
+              "films": np.asarray(films, float).tolist(), "material": yade_material(_material({"gravity": 0.0})),
+              "liquid": liq, "dt": dt, "steps": int(steps), "verlet_dist": reach}
+    with work_folder(workdir, "wetdem_yade_migration_") as workdir:
+        res = _run_script(binary, 1, workdir, config, 300, script=MIGRATION_SCRIPT)
+    trace = res["trace"]
+    return {"x": np.array([t["x"] for t in trace]) - 0.5 * size, "fx": np.array([t["fx"] for t in trace]),
+            "films": np.array([t["films"] for t in trace]), "bridges": [t["bridges"] for t in trace],
+            "liquid": liq}
 
 
 def main(argv=None):
