@@ -336,3 +336,40 @@ def test_yade_orders_a_rupture_and_a_formation_of_one_step_as_liqcontrol(conserv
         mid_films, mid = liq_control(f0, b0, [(1, 2)], [], vmax)
         form_first, _ = liq_control(mid_films, mid, [], [(0, 1)], vmax)
         assert min(abs(form_first[p] - expected_films[p]) for p in (1, 2)) > 0.05 * sum(films.values())
+
+
+def test_liggghts_pair_shares_the_liquid_as_liggghts_38():
+    """Two unequal kinematic spheres with unequal films pulled apart in the liggghts dialect, against LIGGGHTS
+    3.8's rules written out (docs/peers.md): the bridge holds ½ L_i (1 − sqrt(1 − r_j²/(r_i + r_j)²)) of each
+    particle's liquid L, pulls with Soulié's law at angle ½ θ² already in the first force evaluation, leaves
+    each particle's liquid (film + share) as it was while it lasts, ruptures at Lian's distance for that
+    volume and angle, and gives each particle r³/(r_i³ + r_j³) of it less what it put in."""
+    from wetdem.capillary_laws import soulie
+    r1, r2, speed, overlap = 1.1e-3, 0.8e-3, 0.05, 1e-6
+    liquid = np.array([0.0018, 0.003]) * 4.0 / 3.0 * math.pi * np.array([r1, r2]) ** 3
+    half = 0.5 * (r1 + r2 - overlap)
+    scene = placed_scene([[-half, 0, 0], [half, 0, 0]], [r1, r2], [[-speed, 0, 0], [speed, 0, 0]],
+                         material={"friction": 0.0},
+                         liquid={"mode": "migration", "dialect": "liggghts", "model": "soulie",
+                                 "film_volumes": liquid.tolist(), "max_bridge_volume": 4e-11})
+    scene["particles"]["kinematic"] = [0, 1]
+    sim = wetdem.Simulation(scene)
+    shares = 0.5 * liquid * (1 - np.sqrt(1 - (np.array([r2, r1]) / (r1 + r2)) ** 2))
+    volume, theta = shares.sum(), 0.5 * math.radians(THETA_DEG) ** 2
+    _, volumes = sim.bridges()
+    assert volumes == pytest.approx([volume], rel=1e-14)
+    contact = 110.0 * overlap - 0.002 * 2 * speed               # k_n δ − γ_n v_n on the first sphere, outwards
+    assert sim.particles.forces[0, 0] == pytest.approx(soulie(0.0, volume, r1, r2, 0.0206, theta) - contact,
+                                                       rel=1e-12)
+    s_c = (1 + theta / 2) * volume ** (1 / 3)
+    gaps = []
+    while sim.n_bridges():
+        _, _, _, _, share = sim.history_pairs()
+        np.testing.assert_allclose(sim.particles.film_volumes + share[0], liquid, rtol=1e-14)
+        x = sim.particles.positions
+        gaps.append(x[1, 0] - x[0, 0] - r1 - r2)
+        sim.advance(1)
+    x = sim.particles.positions
+    assert gaps[-1] < s_c <= x[1, 0] - x[0, 0] - r1 - r2
+    split = np.array([r1 ** 3, r2 ** 3]) / (r1 ** 3 + r2 ** 3)
+    np.testing.assert_allclose(sim.particles.film_volumes, liquid - shares + split * volume, rtol=1e-14)

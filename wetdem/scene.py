@@ -311,7 +311,7 @@ def _check_value(path, spec, v):
             raise SceneError(path, "must be a string", v)
         return v
     if kind == "choice":
-        if v not in spec.choices:
+        if not isinstance(v, str) or v not in spec.choices:
             raise SceneError(path, f"must be one of {', '.join(repr(c) for c in spec.choices)}", v)
         return v
     if kind == "vec3":
