@@ -153,3 +153,5 @@ def test_kinematic_particles_move_at_their_velocity_whatever_the_force():
     assert np.array_equal(v[2], [0.02, 0, 0]) and np.array_equal(w[2], [0, 0, 30.0])
     assert x[2, 0] == pytest.approx(start[2, 0] + 0.02 * 400 * sim.dt, rel=1e-12)
     assert v[1, 0] > 0 and v[3, 0] > 0                            # the free ones bounced back
+    from wetdem.guard import energy_input
+    assert "kinematic particle moves" in energy_input(sim)       # its work is not tracked: no energy test

@@ -219,11 +219,11 @@ def energy_scale(sim, parts):
 def energy_input(sim):
     """Why the scene's mechanical energy may rise without an instability, or None when it cannot: a wall
     that moves (the split-bottom cell's ring and outer cylinder, a wall with a velocity or spin; its work
-    on the particles is not tracked), a kinematic particle that moves (particles.kinematic), or gravity along a periodic box axis (the centres are wrapped, so
-    −m g·x jumps)."""
+    on the particles is not tracked), a kinematic particle that moves (particles.kinematic), or gravity
+    along a periodic box axis (the centres are wrapped, so −m g·x jumps)."""
     if sim.walls is not None and (np.any(sim.walls.velocity != 0.0) or np.any(sim.walls.spin != 0.0)):
         return "a wall moves (its work on the particles is not tracked)"
-    kinematic = (sim.P.inv_mass == 0.0) & (sim.P.carrier < 0)
+    kinematic = sim.kinematic_rows
     if np.any(sim.P.vel[kinematic] != 0.0) or np.any(sim.P.omega[kinematic] != 0.0):
         return "a kinematic particle moves (its work on the others is not tracked)"
     g = np.asarray(sim.scene["simulation"]["gravity"], float)

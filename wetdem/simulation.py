@@ -493,7 +493,7 @@ class Simulation:
         """Run until the mean kinetic energy per particle falls below particles.settle_kinetic_energy
         (auto: 1e-6 m g d of the mean particle) or particles.settle_max_time has passed. The walls and the
         kinematic particles stand still while the particles settle (a shear cell is filled at rest)."""
-        held = (self.P.inv_mass == 0.0) & (self.P.carrier < 0)
+        held = self.kinematic_rows
         ids, vel, omega = self.P.ids[held], self.P.vel[held].copy(), self.P.omega[held].copy()
         self.P.vel[held] = 0.0
         self.P.omega[held] = 0.0
@@ -549,6 +549,12 @@ class Simulation:
     def neighbor_builds(self):
         """Neighbour-list builds so far (they also set when the particles are re-sorted)."""
         return int(self.counters[engine.BUILDS])
+
+    @property
+    def kinematic_rows(self):
+        """(N,) bool in the stored order: the kinematic particles (particles.kinematic; zero inverse mass and no
+        carrier wall)."""
+        return (self.P.inv_mass == 0.0) & (self.P.carrier < 0)
 
     @property
     def migrating(self):
