@@ -47,11 +47,11 @@ def run_case(n, liquid, method, coords, repeats, steps, threads, cache, output_i
         t0 = time.perf_counter()
         sim.run(steps * sim.dt)
         a.append(time.perf_counter() - t0)
-        before, count = rec.elapsed, rec.acc.n_snapshots
+        before, count = rec.elapsed, rec.acc.samples()
         t0 = time.perf_counter()
         sim.run(steps * sim.dt, observers=[rec])
         b.append(time.perf_counter() - t0)
-        per_snapshot.append((rec.elapsed - before) / max(rec.acc.n_snapshots - count, 1))
+        per_snapshot.append((rec.elapsed - before) / max(rec.acc.samples() - count, 1))
     ma, mb = statistics.median(a), statistics.median(b)
     return dict(n=n, liquid=liquid, method=method, coordinates=coords, threads=threads, steps=steps,
                 repeats=repeats, interval_steps=rec.interval_steps, bins=int(rec.grid.n_bins),
