@@ -151,7 +151,7 @@ def test_real_box_fields_and_series(box_run, tmp_path, grid):
     fields, series = box_run / grid / "fields.nc", box_run / grid / "series.nc"
     rc, out, err = run_cli(["plot", str(fields), "--out", str(tmp_path / "figs")])
     assert rc == 0, err
-    maps = ["solid_fraction", "water_content", "coordination_number"]
+    maps = ["solid_fraction", "water_content", "coordination_number", "pressure"]
     expected = [str(tmp_path / "figs" / f"fields_{name}.png") for name in maps + ["contact_numbers"]]
     assert out.split() == expected
     rc, out, err = run_cli(["plot", str(series)])                 # default: next to the file

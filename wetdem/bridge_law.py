@@ -17,7 +17,7 @@ from numba import njit
 
 from .capillary_laws import MODEL_NONE, OVERLAP_NONE, capillary_force, effective_radius, rupture_gap_capped
 from .liquid import (CAP_RATIO, CONTACT_COEFF, CONVENTION, FORCE_AT_FORMATION, GAMMA, MODEL, OVERLAP, RUPTURE,
-                     SOULIE_EFFECTIVE, THETA, follow_ruptures)
+                     SOULIE_EFFECTIVE, THETA, follow_ruptures, row_of)
 from .state import NO_IMAGE, image_position, periodic_arrays
 
 BridgeLaw = namedtuple("BridgeLaw", [
@@ -79,20 +79,6 @@ def rupture_gap(ri, rj, volume, law):
 
 
 @njit(cache=True)
-def _chunk_of(bounds, i):
-    """The force chunk whose particle range holds i (binary search in the chunk bounds)."""
-    lo = 0
-    hi = bounds.shape[0] - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if bounds[mid] <= i:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-@njit(cache=True)
 def _formation_forces(P, F, nl, shift, rot, liquid, pairs, n_flagged):
     """The capillary force of every bridge the event pass just formed (a flagged pair that touches and now
     holds liquid), at its gap (< 0: the overlap rule), added to this step's forces of i and of j (turned back
@@ -108,7 +94,7 @@ def _formation_forces(P, F, nl, shift, rot, liquid, pairs, n_flagged):
         d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
         dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         fc = touching_bridge_force(radius[i], radius[j], dist - radius[i] - radius[j], nl.bridge[k], law) / dist
-        ci, cj = _chunk_of(bounds, i), _chunk_of(bounds, j)
+        ci, cj = row_of(bounds, i), row_of(bounds, j)
         force[ci, i, 0] -= fc * d0
         force[ci, i, 1] -= fc * d1
         force[ci, i, 2] -= fc * d2

@@ -218,13 +218,14 @@ def cap_fraction(ri, rj):
 
 
 @njit(cache=True)
-def _owner(start, k):
-    """The i of pair k: the CSR row that holds it (binary search in the offsets)."""
+def row_of(offsets, k):
+    """The row r with offsets[r] <= k < offsets[r + 1] of ascending CSR-style offsets (binary search): the i
+    of pair k in a pair list's start, the chunk of particle k in the force chunks' bounds."""
     lo = 0
-    hi = start.shape[0] - 1
+    hi = offsets.shape[0] - 1
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if start[mid] <= k:
+        if offsets[mid] <= k:
             lo = mid
         else:
             hi = mid
@@ -247,7 +248,7 @@ def _collect_bridges(p, skip, nl, radius, lpar, slots_k, slots_room, forming):
             live = bridge[k] > 0.0 or (forming and event[k] == FORM)
             if k == skip or not live or event[k] == BREAK or count == slots_k.shape[0]:
                 continue
-            other = partner[k] if side == 0 else _owner(start, k)
+            other = partner[k] if side == 0 else row_of(start, k)
             slots_k[count] = 2 * k + side
             slots_room[count] = max(_bridge_cap(lpar, radius[p], radius[other]) - bridge[k], 0.0)
             count += 1
@@ -295,18 +296,18 @@ def _follow_liquid(p, nl, film, radius, lpar, slots_k, slots_room):
             k = m if side == 0 else nl.rev_k[m]
             if event[k] == BREAK:
                 total += share[k, side]
-                other = partner[k] if side == 0 else _owner(start, k)
+                other = partner[k] if side == 0 else row_of(start, k)
                 claimed += cap_fraction(radius[p], radius[other])
     for m in range(count):
         k, side = slots_k[m] // 2, slots_k[m] % 2
-        other = partner[k] if side == 0 else _owner(start, k)
+        other = partner[k] if side == 0 else row_of(start, k)
         slots_room[m] = cap_fraction(radius[p], radius[other])
         total += share[k, side]
         claimed += slots_room[m]
     scale = 1.0 / claimed if claimed > 1.0 else 1.0
     for m in range(count):
         k, side = slots_k[m] // 2, slots_k[m] % 2
-        other = partner[k] if side == 0 else _owner(start, k)
+        other = partner[k] if side == 0 else row_of(start, k)
         c = slots_room[m]
         limit = _bridge_cap(lpar, radius[p], radius[other]) * c / (c + cap_fraction(radius[other], radius[p]))
         new = min(c * scale * total, limit)
