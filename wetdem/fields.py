@@ -604,6 +604,11 @@ class FieldAccumulator:
         self.acc = np.zeros((windows, grid.n_bins, N_CHANNELS))
         self.hist = np.zeros((windows, grid.n_bins, N_CLASSES), np.int64)
         self.n_snapshots = np.zeros(windows, np.int64)
+        self._allocate_scratch(n_particles)
+
+    def _allocate_scratch(self, n_particles):
+        """The per-snapshot work arrays (not part of the sums: a checkpoint leaves them out)."""
+        grid = self.grid
         self.zc = np.zeros(n_particles, np.int32)
         self.bc = np.zeros(n_particles, np.int32)
         self._fab = np.zeros((n_particles, 12))
@@ -622,6 +627,14 @@ class FieldAccumulator:
         self._identity = (np.tile([1.0, 0.0], (27, 1)), np.zeros((27, 3)))
         self._pair_f = (np.zeros((0, 3)), np.zeros((0, 3)))
         self._wall_f = (np.zeros((n_particles, 0, 3)),) * 3
+
+    def __getstate__(self):
+        return {"grid": self.grid, "acc": self.acc, "hist": self.hist, "n_snapshots": self.n_snapshots,
+                "n_particles": len(self.zc)}
+
+    def __setstate__(self, state):
+        self.grid, self.acc, self.hist, self.n_snapshots = (state[k] for k in ("grid", "acc", "hist", "n_snapshots"))
+        self._allocate_scratch(state["n_particles"])
 
     @property
     def windows(self):
