@@ -17,6 +17,7 @@ from numba import njit
 
 from .bridge_law import DRY, bridge_force, bridge_law, touching_bridge_force
 from .contact.normal import linear_spring_dashpot
+from .contact.tangential import coulomb_cap
 from .geometry.walls import wall_distance, wall_surface_velocity
 from .state import NO_IMAGE
 
@@ -24,16 +25,8 @@ from .state import NO_IMAGE
 @njit(cache=True, inline="always")
 def _spring_force(xi, k, kt, gt, mu, fn_abs, vtx, vty, vtz):
     """f_t = −k_t ξ − γ_t v_t of the stored spring ξ = xi[k], cut at μ|f_n| [N]."""
-    fx = -kt * xi[k, 0] - gt * vtx
-    fy = -kt * xi[k, 1] - gt * vty
-    fz = -kt * xi[k, 2] - gt * vtz
-    f2 = fx * fx + fy * fy + fz * fz
-    limit = mu * fn_abs
-    if f2 > limit * limit:
-        scale = limit / math.sqrt(f2)
-        fx *= scale
-        fy *= scale
-        fz *= scale
+    fx, fy, fz, _ = coulomb_cap(-kt * xi[k, 0] - gt * vtx, -kt * xi[k, 1] - gt * vty, -kt * xi[k, 2] - gt * vtz,
+                                mu * fn_abs)
     return fx, fy, fz
 
 

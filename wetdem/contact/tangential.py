@@ -5,6 +5,16 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
+def coulomb_cap(fx, fy, fz, limit):
+    """The force (fx, fy, fz) [N] cut to the magnitude ``limit`` = μ|f_n| when longer, and whether it was."""
+    f2 = fx * fx + fy * fy + fz * fz
+    if f2 > limit * limit:
+        scale = limit / math.sqrt(f2)
+        return fx * scale, fy * scale, fz * scale, True
+    return fx, fy, fz, False
+
+
+@njit(cache=True, inline="always")
 def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
     """Tangential force [N] from the spring ξ = xi[k] (updated in place), Cundall & Strack (1979).
 
@@ -30,20 +40,11 @@ def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
     sx += vtx * dt
     sy += vty * dt
     sz += vtz * dt
-    fx = -kt * sx - gt * vtx
-    fy = -kt * sy - gt * vty
-    fz = -kt * sz - gt * vtz
-    f2 = fx * fx + fy * fy + fz * fz
-    limit = mu * fn_abs
-    if f2 > limit * limit:
-        scale = limit / math.sqrt(f2)
-        fx *= scale
-        fy *= scale
-        fz *= scale
-        if kt > 0.0:
-            sx = -(fx + gt * vtx) / kt
-            sy = -(fy + gt * vty) / kt
-            sz = -(fz + gt * vtz) / kt
+    fx, fy, fz, slipped = coulomb_cap(-kt * sx - gt * vtx, -kt * sy - gt * vty, -kt * sz - gt * vtz, mu * fn_abs)
+    if slipped and kt > 0.0:
+        sx = -(fx + gt * vtx) / kt
+        sy = -(fy + gt * vty) / kt
+        sz = -(fz + gt * vtz) / kt
     xi[k, 0] = sx
     xi[k, 1] = sy
     xi[k, 2] = sz
