@@ -131,3 +131,58 @@ def test_study_end_to_end(cluster, tiny, capsys):
     assert combined and os.path.isfile(combined)
     summary = json.loads((out / "summary-tiny.json").read_text())
     assert {r["name"] for r in summary["runs"]} == set(by)
+
+
+SEEDS = TINY.split("[settle]")[0].replace('name = "tiny"', 'name = "seeds"').replace("duration = 0.1", "duration = 0.04") \
+    .replace("workers = 2", "workers = 2\nseeds = [1, 2]") \
+    .replace('"simulation.output_interval" = 0.01 }', '"simulation.output_interval" = 0.01, "fields.bin_size" = 0.0022, '
+             '"fields.width" = 0.0011, "fields.z_range" = [0.0, 0.02] }') + """
+[settle]
+enabled = true
+
+[sweep]
+bridge_volume = [0.0]
+steps_per_contact = [50, 25]
+"""
+
+
+def test_plan_seeds_and_resolutions(tiny):
+    """Every run once per seed and resolution; migration takes the water content of the same seed's fixed
+    run at the first (reference) resolution."""
+    text = SEEDS.replace("bridge_volume = [0.0]", "bridge_volume = [0.0, 2e-11]") + "\n[migration]\nmatch = [2e-11]\n"
+    path = tiny.parent / "seeds-plan.toml"
+    path.write_text(text)
+    runs = {r["name"]: r for r in plan(load_study(str(path)))}
+    assert len(runs) == 2 * 2 * 3
+    migr = runs["migration-wetdem-20nl-spc25-s2"]
+    assert migr["match"] == "fixed-wetdem-20nl-spc50-s2"
+    assert migr["overrides"]["simulation.seed"] == 2 and migr["overrides"]["simulation.steps_per_contact"] == 25
+    assert (migr["seed"], migr["steps_per_contact"]) == (2, 25)
+    for bad, key in (("seeds = [1, 2]", "seeds = [1, 1]"), ("seeds = [1, 2]", "seeds = [1.5]"),
+                     ("steps_per_contact = [50, 25]", "steps_per_contact = [50, 2]"),
+                     ('"fields.width" = 0.0011, ', "")):
+        path.write_text(text.replace(bad, key))
+        with pytest.raises(SceneError, match="sweep.steps_per_contact" if "steps" in key else "study.seeds"):
+            load_study(str(path))
+
+
+def test_study_seeds_end_to_end(cluster, tiny):
+    """One settling per seed (independent fillings); the runs of a seed start from it at each resolution;
+    the combined file has the seed and steps_per_contact dimensions."""
+    path = tiny.parent / "seeds.toml"
+    path.write_text(SEEDS.replace('out = "runs"', 'out = "runs-seeds"'))
+    results, combined = run_study(load_study(str(path)), scheduler=cluster.scheduler_address, progress=False)
+    assert all(r["status"] == "complete" for r in results), [r.get("error") for r in results]
+    out = tiny.parent / "runs-seeds"
+    starts = [np.load(out / f"settle-s{seed}" / "settled.npz")["positions"] for seed in (1, 2)]
+    assert starts[0].shape != starts[1].shape or not np.allclose(starts[0], starts[1])   # independent fillings
+    for seed in (1, 2):
+        scenes = [tomllib.loads((out / f"dry-wetdem-spc{spc}-s{seed}" / "scene.toml").read_text()) for spc in (50, 25)]
+        assert scenes[0]["particles"]["start"] == scenes[1]["particles"]["start"] != ""
+        assert f"settle-s{seed}" in scenes[0]["particles"]["start"]
+    with xr.open_dataset(combined) as ds:
+        assert list(ds["seed"].values) == [1, 2]
+        assert sorted(ds["steps_per_contact"].values) == [25, 50]
+        steps = ds["n_steps"].sel(mode="fixed", dialect="wetdem", bridge_volume=0.0)
+        assert np.all(np.abs(steps.sel(steps_per_contact=50).values - 2 * steps.sel(steps_per_contact=25).values) <= 1)
+        assert ds["solid_fraction"].dims[:5] == ("mode", "dialect", "bridge_volume", "steps_per_contact", "seed")

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import SceneError
 from .combine import combine, write_summary
-from .spec import plan
+from .spec import plan, settle_name
 from .tasks import failure_result, run_task, settle_task
 
 
@@ -83,7 +83,7 @@ def _client(scheduler, workers):
 
 
 def run_study(study, scheduler=None, workers=None, only=None, progress=True, stream=None):
-    """Run (or complete) a study on dask.distributed; returns the list of result dicts (settle first) and
+    """Run (or complete) a study on dask.distributed; returns the list of result dicts (the settlings first) and
     writes the combined file. ``only``: run just these run names (and what they depend on)."""
     from dask.distributed import as_completed
     runs = plan(study)
@@ -101,17 +101,19 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
     results = []
     try:
         n_cluster = len(client.scheduler_info().get("workers", {})) or n_workers
-        bar = ProgressLine(len(runs) + int(study["settle"]["enabled"]), n_cluster, stream, progress)
+        seeds = sorted({r["seed"] for r in runs}, key=lambda seed: -1 if seed is None else seed)
+        settles = [settle_name(seed) for seed in seeds] if study["settle"]["enabled"] else []
+        bar = ProgressLine(len(runs) + len(settles), n_cluster, stream, progress)
         futures = {}
-        settle = None
-        if study["settle"]["enabled"]:
-            settle = client.submit(settle_task, study, key=f"{study['name']}-settle-{os.urandom(4).hex()}",
-                                   pure=False)
-            futures[settle] = "settle"
+        settle = {}
+        for seed, name in zip(seeds, settles):
+            settle[seed] = client.submit(settle_task, study, seed, pure=False,
+                                         key=f"{study['name']}-{name}-{os.urandom(4).hex()}")
+            futures[settle[seed]] = name
         by_name = {}
         for run in runs:
             matched = by_name.get(run["match"]) if run["match"] else None
-            fut = client.submit(run_task, study, run, settle, matched, pure=False,
+            fut = client.submit(run_task, study, run, settle.get(run["seed"]), matched, pure=False,
                                 key=f"{study['name']}-{run['name']}-{os.urandom(4).hex()}",
                                 priority=-len(by_name))
             by_name[run["name"]] = fut
@@ -129,8 +131,8 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
         client.close()
         if cluster is not None:
             cluster.close()
-    order = ["settle"] + [r["name"] for r in runs]
+    order = settles + [r["name"] for r in runs]
     results.sort(key=lambda res: order.index(res["name"]) if res["name"] in order else len(order))
-    combined = combine(study, [r for r in results if r.get("status") == "complete" and r["name"] != "settle"])
+    combined = combine(study, [r for r in results if r.get("status") == "complete" and r["name"] not in settles])
     write_summary(study, results, combined)
     return results, combined

@@ -10,9 +10,16 @@ MODE_LONG_NAME = ("fixed: fixed-volume bridges (bridge_volume 0 = dry); migratio
 DIALECT_LONG_NAME = "conventions preset (wetdem.dialects)"
 
 
-def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, run_name):
+SWEEP_COORDS = {
+    "steps_per_contact": {"units": "1", "long_name": "time-step resolution: dt = t_c / steps_per_contact"},
+    "seed": {"units": "1", "long_name": "random seed of the filling (simulation.seed of the settling)"},
+}
+
+
+def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, run_name, sweep_coords=None):
     """The per-run dataset of the study (study.nc): the fields ``ds`` with length-1 dims mode, dialect,
-    bridge_volume (= ``coord``), the run's cost and summary numbers (wetdem.analysis.run_numbers), and the
+    bridge_volume (= ``coord``) and those of ``sweep_coords`` (a dict: steps_per_contact, seed; only in a
+    study that sweeps them), the run's cost and summary numbers (wetdem.analysis.run_numbers), and the
     water-content windows of ``windows`` (a LiquidWindows). Returns (dataset, numbers), NaN numbers as
     None."""
     ds = ds.drop_vars("time", errors="ignore").load()
@@ -24,8 +31,10 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
     times, wsolid, wliquid, wcontacts, wnumber = windows.arrays()
     wc_map, series, total, coord_band = window_numbers(wsolid, wliquid, wcontacts, wnumber, in_band, outside)
 
-    lead = ("mode", "dialect", "bridge_volume")
+    sweep_coords = sweep_coords or {}
+    lead = ("mode", "dialect", "bridge_volume") + tuple(sweep_coords)
     out = ds.assign_coords(bridge_volume=[coord])
+    out = out.expand_dims({name: [value] for name, value in sweep_coords.items()})
     out = out.expand_dims(mode=np.array([mode], dtype=object), dialect=np.array([dialect], dtype=object))
     keep_plain = [v for v in out.data_vars if "bridge_volume" not in ds[v].dims]
     for v in keep_plain:                                  # r/z-only variables stay without the lead dims
@@ -34,8 +43,10 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
         if "bridge_volume" in out[v].dims:
             out[v] = out[v].transpose(*lead, ...)
 
+    ones = (1,) * len(lead)
+
     def scalar(value, units, long_name):
-        return (lead, np.full((1, 1, 1), value, float), {"units": units, "long_name": long_name})
+        return (lead, np.full(ones, value, float), {"units": units, "long_name": long_name})
 
     extra = {
         "initial_liquid_per_particle": scalar(initial, "m3", "mean initial liquid per particle (migration: the "
@@ -52,18 +63,18 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
         "surface_height": scalar(h, "m", "surface height (r-averaged solid fraction at half its bulk value)"),
         "surface_band_centre": scalar(rc, "m", "R_c of the erf fit of the surface omega/Omega profile"),
         "surface_band_width": scalar(wd, "m", "W of the erf fit of the surface omega/Omega profile"),
-        "surface_omega_ratio": (lead + ("r",), profile[None, None, None, :],
+        "surface_omega_ratio": (lead + ("r",), profile.reshape(ones + profile.shape),
                                 {"units": "1", "long_name": "omega/Omega near the surface (1 to 3 bins below it)"}),
-        "water_content_window": (lead + ("time_window", "r", "z"), wc_map[None, None, None],
+        "water_content_window": (lead + ("time_window", "r", "z"), wc_map.reshape(ones + wc_map.shape),
                                  {"units": "1", "long_name": "water content in consecutive time windows"}),
-        "water_content_band_window": (lead + ("time_window",), series[None, None, None, :, 0],
+        "water_content_band_window": (lead + ("time_window",), series[:, 0].reshape(ones + (-1,)),
                                       {"units": "1", "long_name": "water content in the shear band (band of the "
                                        "fields window) per time window"}),
-        "water_content_outside_window": (lead + ("time_window",), series[None, None, None, :, 1],
+        "water_content_outside_window": (lead + ("time_window",), series[:, 1].reshape(ones + (-1,)),
                                          {"units": "1", "long_name": "water content outside the band per window"}),
-        "water_content_all_window": (lead + ("time_window",), total[None, None, None, :],
+        "water_content_all_window": (lead + ("time_window",), total.reshape(ones + (-1,)),
                                      {"units": "1", "long_name": "water content of all binned particles per window"}),
-        "coordination_band_window": (lead + ("time_window",), coord_band[None, None, None, :],
+        "coordination_band_window": (lead + ("time_window",), coord_band.reshape(ones + (-1,)),
                                      {"units": "1", "long_name": "coordination number in the band per window"}),
     }
     for name, spec in extra.items():
@@ -72,6 +83,8 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
                                                                 "time window, from the start of the shear"}))
     out["mode"].attrs.update(long_name=MODE_LONG_NAME)
     out["dialect"].attrs.update(long_name=DIALECT_LONG_NAME)
+    for name in sweep_coords:
+        out[name].attrs.update(SWEEP_COORDS[name])
     out["bridge_volume"].attrs.update(units="m3", long_name="bridge volume of the fixed-volume run (migration: of "
                                       "the fixed run whose water content it starts with)")
     out.attrs.update(study=study_name, run=run_name, liquid_mode_label=mode)

@@ -9,13 +9,13 @@ import os
 
 from ..dialects import DIALECTS
 from ..errors import SceneError
-from ..scene import SCHEMA, keys_without_effect, read_toml
+from ..scene import SCHEMA, keys_without_effect, load_scene, read_toml
 
 # ---- the study file -----------------------------------------------------------------------------------
 STUDY_KEYS = {
-    "study": {"name", "scene", "out", "duration", "workers", "window", "snapshot_interval", "set"},
+    "study": {"name", "scene", "out", "duration", "workers", "window", "snapshot_interval", "seeds", "set"},
     "settle": {"enabled", "set"},
-    "sweep": {"bridge_volume", "dialect", "set"},
+    "sweep": {"bridge_volume", "dialect", "steps_per_contact", "set"},
     "migration": {"match", "dialect", "match_dialect", "max_bridge_volume_factor", "set"},
     "run": {"name", "mode", "set"},
 }
@@ -76,6 +76,38 @@ def _volumes(value, key, allow_zero=True):
     return out
 
 
+def _seeds(value, key):
+    if not isinstance(value, list) or not value or any(isinstance(v, bool) or not isinstance(v, int) or v < 0
+                                                       for v in value):
+        raise SceneError(key, "must be a list of random seeds (integers >= 0), one filling each", value)
+    if len(set(value)) != len(value):
+        raise SceneError(key, "lists a seed twice", value)
+    return list(value)
+
+
+def _resolutions(value, key):
+    low = SCHEMA.keys["simulation"].keys["steps_per_contact"].low
+    if not isinstance(value, list) or not value:
+        raise SceneError(key, "must be a list of time-step resolutions (steps per contact time t_c)", value)
+    out = [_number(v, key, low=low) for v in value]
+    if len(set(out)) != len(out):
+        raise SceneError(key, "lists a resolution twice", value)
+    return out
+
+
+def _check_one_grid(study):
+    """Runs from independent fillings must share one fields grid (they are combined bin by bin): the keys
+    whose "auto" follows the packing (the mean radius, the packing's height) must be given."""
+    scene = load_scene(study["scene"], study["set"])
+    table = scene["fields"]
+    missing = [f"fields.{key}" for key in ("bin_size", "width") if table[key] == "auto"]
+    if scene["geometry"]["kind"] == "split-bottom" and not table["z_range"]:
+        missing.append("fields.z_range")
+    if missing:
+        raise SceneError("study.seeds", "independent fillings need one fields grid for all runs: give "
+                         + ", ".join(missing) + " in study.set (or the scene)")
+
+
 def load_study(path, out=None):
     """Read and check a study file; returns a plain dict with every path made absolute. ``out`` replaces
     study.out (a path relative to the current directory)."""
@@ -101,10 +133,13 @@ def load_study(path, out=None):
         "workers": int(_number(st.get("workers", 0), "study.workers", low=0)),
         "window": _number(st.get("window", 0.25), "study.window", positive=True),
         "snapshot_interval": _number(st.get("snapshot_interval", 0.01), "study.snapshot_interval", positive=True),
+        "seeds": _seeds(st["seeds"], "study.seeds") if "seeds" in st else None,
         "set": _overrides(st.get("set"), "study.set"),
     }
     se = data.get("settle", {})
     _check_keys(se, STUDY_KEYS["settle"], "settle")
+    if study["seeds"]:
+        _check_one_grid(study)
     study["settle"] = {"enabled": bool(se.get("enabled", bool(se))), "set": _overrides(se.get("set"), "settle.set")}
     sw = data.get("sweep")
     if sw is not None:
@@ -113,6 +148,8 @@ def load_study(path, out=None):
             raise SceneError("sweep.bridge_volume", "is required (a list of bridge volumes [m^3]; 0 = dry)")
         sw = {"bridge_volume": _volumes(sw["bridge_volume"], "sweep.bridge_volume"),
               "dialect": _dialects(sw.get("dialect", ["wetdem"]), "sweep.dialect"),
+              "steps_per_contact": (_resolutions(sw["steps_per_contact"], "sweep.steps_per_contact")
+                                    if "steps_per_contact" in sw else None),
               "set": _overrides(sw.get("set"), "sweep.set")}
     study["sweep"] = sw
     mi = data.get("migration")
@@ -144,47 +181,77 @@ def load_study(path, out=None):
     return study
 
 
+def _spc(value):
+    """A resolution as a short name part: 30.0 → 'spc30'."""
+    return f"spc{value:g}"
+
+
+def settle_name(seed):
+    """The folder of a settled start: 'settle', or 'settle-s<seed>' in a study with seeds."""
+    return "settle" if seed is None else f"settle-s{seed}"
+
+
 def plan(study):
-    """The runs of a study, in submission order (fixed runs first, then migration runs, then explicit
-    runs): dicts with name, mode (fixed/migration; None: from the scene), dialect, bridge_volume (the
-    study coordinate; None: from the scene), overrides, and for migration runs ``match`` (the name of the
-    fixed run whose water content they take) and ``max_bridge_volume``."""
+    """The runs of a study, in submission order (per resolution of sweep.steps_per_contact and per seed:
+    fixed runs, then migration runs; then the explicit runs of every seed): dicts with name, mode
+    (fixed/migration; None: from the scene), dialect, bridge_volume (the study coordinate; None: from the scene), steps_per_contact (None: the
+    scene's), seed (None: the scene's, one shared settling), overrides, and for migration runs ``match``
+    (the name of the fixed run whose water content they take: the same seed's, at the first resolution
+    of sweep.steps_per_contact) and ``max_bridge_volume``."""
     runs = []
     names = set()
 
     def add(run):
-        if run["name"] in names or run["name"] == "settle":
-            raise SceneError("run.name", "names a run twice (or is 'settle')", run["name"])
+        if run["name"] in names or run["name"].startswith("settle"):
+            raise SceneError("run.name", "names a run twice (or starts with 'settle')", run["name"])
         names.add(run["name"])
         runs.append(run)
 
-    def fixed_run(volume, dialect, extra):
+    sw, mi = study["sweep"], study["migration"]
+    resolutions = (sw or {}).get("steps_per_contact") or [None]
+
+    def suffix(spc, seed):
+        return ("" if spc is None else "-" + _spc(spc)) + ("" if seed is None else f"-s{seed}")
+
+    def with_coords(run, spc, seed):
+        run["name"] += suffix(spc, seed)
+        run.update(steps_per_contact=spc, seed=seed)
+        if spc is not None:
+            run["overrides"]["simulation.steps_per_contact"] = spc
+        if seed is not None:
+            run["overrides"]["simulation.seed"] = seed
+        return run
+
+    def fixed_run(volume, dialect, extra, spc, seed):
         name = f"dry-{dialect}" if volume == 0 else f"fixed-{dialect}-{_nl(volume)}"
         over = mode_overrides("none") if volume == 0 else dict(mode_overrides("fixed"), **{
             "liquid.dialect": dialect, "liquid.bridge_volume": volume})
         over.update(extra)
-        return {"name": name, "mode": "fixed", "dialect": dialect, "bridge_volume": volume, "overrides": over,
-                "match": None}
+        return with_coords({"name": name, "mode": "fixed", "dialect": dialect, "bridge_volume": volume,
+                            "overrides": over, "match": None}, spc, seed)
 
-    sw, mi = study["sweep"], study["migration"]
-    if sw:
-        for dialect in sw["dialect"]:
-            for volume in sw["bridge_volume"]:
-                add(fixed_run(volume, dialect, sw["set"]))
-    if mi:
-        for volume in mi["match"]:
-            matched = f"fixed-{mi['match_dialect']}-{_nl(volume)}"
-            if matched not in names:
-                add(fixed_run(volume, mi["match_dialect"], sw["set"] if sw else {}))
-            for dialect in mi["dialect"]:
-                over = dict(mode_overrides("migration"), **{
-                    "liquid.dialect": dialect, "liquid.max_bridge_volume": mi["max_bridge_volume_factor"] * volume})
-                over.update(mi["set"])
-                add({"name": f"migration-{dialect}-{_nl(volume)}", "mode": "migration", "dialect": dialect,
-                     "bridge_volume": volume, "overrides": over, "match": matched})
-    for run in study["runs"]:
-        add({"name": run["name"], "mode": run["mode"], "dialect": None, "bridge_volume": None,
-             "overrides": dict(run["set"]), "match": None})
+    seeds = study["seeds"] or [None]
+    for spc in resolutions:                  # the first resolution of every seed first: the reference runs
+        for seed in seeds:
+            if sw:
+                for dialect in sw["dialect"]:
+                    for volume in sw["bridge_volume"]:
+                        add(fixed_run(volume, dialect, sw["set"], spc, seed))
+            for volume in mi["match"] if mi else []:
+                matched = f"fixed-{mi['match_dialect']}-{_nl(volume)}" + suffix(resolutions[0], seed)
+                if matched not in names:
+                    add(fixed_run(volume, mi["match_dialect"], sw["set"] if sw else {}, resolutions[0], seed))
+                for dialect in mi["dialect"]:
+                    over = dict(mode_overrides("migration"), **{
+                        "liquid.dialect": dialect, "liquid.max_bridge_volume": mi["max_bridge_volume_factor"] * volume})
+                    over.update(mi["set"])
+                    add(with_coords({"name": f"migration-{dialect}-{_nl(volume)}", "mode": "migration",
+                                     "dialect": dialect, "bridge_volume": volume, "overrides": over,
+                                     "match": matched}, spc, seed))
+    for seed in seeds:
+        for run in study["runs"]:
+            add(with_coords({"name": run["name"], "mode": run["mode"], "dialect": None, "bridge_volume": None,
+                             "overrides": dict(run["set"]), "match": None}, None, seed))
     return runs
 
 

@@ -20,7 +20,7 @@ from ..io.state_file import save_state
 from ..scene import load_scene
 from ..simulation import Simulation
 from .dataset import study_dataset
-from .spec import THREAD_OVERRIDES, mode_overrides
+from .spec import THREAD_OVERRIDES, mode_overrides, settle_name
 from .windows import LiquidWindows
 
 
@@ -66,18 +66,22 @@ def _start_threads():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 
-def settle_task(study):
-    """Settle the scene once, dry, with the walls at rest; writes OUT/settle/settled.npz. Returns a result
-    dict (status complete or failed; with ``skipped`` when it was already there)."""
+def settle_task(study, seed=None):
+    """Settle the scene once, dry, with the walls at rest; writes OUT/settle/settled.npz (in a study with
+    seeds: one filling per seed, OUT/settle-s<seed>/settled.npz, from simulation.seed = seed). Returns a
+    result dict (status complete or failed; with ``skipped`` when it was already there)."""
     _start_threads()
+    name = settle_name(seed)
     try:
-        folder = os.path.join(study["out"], "settle")
+        folder = os.path.join(study["out"], name)
         over = dict(study["set"])
         over.update(mode_overrides("none"), **{"particles.settle": True})
+        if seed is not None:
+            over["simulation.seed"] = seed
         over.update(study["settle"]["set"])
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
-        key = _key("settle", scene.to_toml())
+        key = _key(name, scene.to_toml())
         done = _read_done(folder, key)
         path = os.path.join(folder, "settled.npz")
         if done is not None and os.path.isfile(path):
@@ -89,13 +93,13 @@ def settle_task(study):
         save_state(path, sim)
         wall = time.perf_counter() - t0
         free = int((sim.P.inv_mass > 0).sum())
-        result = {"name": "settle", "status": "complete", "key": key, "start": path, "wall_s": wall,
+        result = {"name": name, "status": "complete", "key": key, "start": path, "wall_s": wall,
                   "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
                   "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy()}
-        _write_done(folder, {"name": "settle", "key": key, "status": "complete", "result": result})
+        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
-        return failure_result("settle", exc)
+        return failure_result(name, exc)
 
 
 def run_task(study, run, settled=None, matched=None):
@@ -119,7 +123,8 @@ def run_task(study, run, settled=None, matched=None):
         scene = load_scene(study["scene"], over)
         folder = os.path.join(study["out"], name)
         key = _key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
-                   run.get("mode"), run.get("dialect"), run.get("bridge_volume"),
+                   run.get("mode"), run.get("dialect"), run.get("bridge_volume"), run.get("steps_per_contact"),
+                   run.get("seed"),
                    None if settled is None else settled.get("key"))
         done = _read_done(folder, key)
         if done is not None and os.path.isfile(os.path.join(folder, "study.nc")):
@@ -164,8 +169,13 @@ def _simulate(study, run, scene, folder, key):
     cost = {"wall_s": time.perf_counter() - t0, "setup_s": t_setup, "run_s": t_run,
             "n_particles": len(sim.P.radius), "n_free": int(free.sum()), "simulated_s": float(duration),
             "steps": round(duration / sim.dt), "dt": float(sim.dt)}
+    sweep_coords = {}
+    if (study["sweep"] or {}).get("steps_per_contact"):
+        sweep_coords["steps_per_contact"] = float(scene["simulation"]["steps_per_contact"])
+    if study["seeds"]:
+        sweep_coords["seed"] = int(scene["simulation"]["seed"])
     study_ds, numbers = study_dataset(ds, windows, mode, dialect, float(coord), initial, cost, study["name"],
-                                      run["name"])
+                                      run["name"], sweep_coords)
     write_fields(study_ds, os.path.join(folder, "study.nc"))
     return dict({"name": run["name"], "status": "complete", "key": key, "mode": mode, "dialect": dialect,
                  "bridge_volume": float(coord), "initial_liquid_per_particle": initial,
