@@ -1,6 +1,8 @@
 """Accuracy against cost: time step, Verlet skin and coarse-graining width; and the stable time step.
 
-    python studies/benchmarks/accuracy.py restitution      # e against the analytic value, dt = t_c/10 … t_c/200
+    python studies/benchmarks/accuracy.py restitution      # e against the analytic value, dt = t_c/10 … t_c/200,
+                                                            # pair and wall
+    python studies/benchmarks/accuracy.py rupture          # the gap a bridge reaches when it ruptures, against s_c
     python studies/benchmarks/accuracy.py shear --start S   # mini shear cell at t_c/10 … t_c/100 against t_c/100,
                                                             # 3 realisations at t_c/50 and t_c/100 (noise floor),
                                                             # and the cg-width rows from the t_c/50 ones
@@ -57,33 +59,98 @@ def record(row):
         fh.write(json.dumps(row) + "\n")
 
 
+PER_CONTACT = (10, 15, 20, 30, 50, 100, 200)   # dt = t_c/k of the pair-level rows
+
+
+def collision(per_contact, phase, wall):
+    """e of one head-on collision at 0.1 m/s closing speed whose first touch falls at ``phase`` (0..1) of a
+    step: two seed spheres, or one sphere on a plane wall of the same material (``wall``)."""
+    v = 0.05 if not wall else 0.1
+    m = SEED["density"] * 4 / 3 * math.pi * R ** 3
+    tc = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], m if wall else m / 2)
+    gap = (phase * tc / per_contact) * (v if wall else 2 * v)
+    scene = {"simulation": {"progress": False, "gravity": [0.0, 0.0, 0.0], "steps_per_contact": per_contact,
+                            "threads": 1},
+             "material": dict(SEED, friction=0.0)}
+    if wall:
+        scene["particles"] = {"positions": [[0.0, 0.0, R + gap + 1e-12]], "radii": [R],
+                              "velocities": [[0.0, 0.0, -v]]}
+        scene["walls"] = [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]
+    else:
+        scene["particles"] = {"positions": [[0.0, 0.0, 0.0], [2 * R + gap + 1e-12, 0.0, 0.0]], "radii": [R, R],
+                              "velocities": [[v, 0.0, 0.0], [-v, 0.0, 0.0]]}
+    sim = wetdem.Simulation(scene)
+    sim.advance(int(3 * per_contact) + 5)
+    vel = sim.particles.velocities
+    return vel[0, 2] / v if wall else (vel[1, 0] - vel[0, 0]) / (2 * v)
+
+
 def restitution_vs_dt():
-    """Head-on collision of two seed spheres at 0.1 m/s, averaged over 8 phases of the first contact
-    within a step; e against exp(−γ_n t_c / (2 m_ij)) (tension allowed, as in the default dialect)."""
+    """Head-on collisions, pair and wall, averaged over 8 phases of the first contact within a step; e
+    against exp(−γ_n t_c / (2 m_ij)) with m_ij = m/2 for a pair and m on a wall (tension allowed, as in the
+    default dialect)."""
     mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
-    m_ij = mass / 2
-    tc = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], m_ij)
-    e_exact = restitution(SEED["stiffness_normal"], SEED["damping_normal"], m_ij)
-    for per_contact in (10, 20, 50, 100, 200):
-        es = []
-        t0 = time.perf_counter()
-        for phase in np.linspace(0.0, 1.0, 8, endpoint=False):
-            v = 0.05
-            gap = (phase * tc / per_contact) * 2 * v     # the pair closes at 2v: first touch at that phase of a step
-            scene = {"simulation": {"progress": False, "gravity": [0.0, 0.0, 0.0], "steps_per_contact": per_contact,
-                                    "threads": 1},
-                     "material": dict(SEED, friction=0.0),
-                     "particles": {"positions": [[0.0, 0.0, 0.0], [2 * R + gap + 1e-12, 0.0, 0.0]], "radii": [R, R],
-                                   "velocities": [[v, 0.0, 0.0], [-v, 0.0, 0.0]]}}
-            sim = wetdem.Simulation(scene)
-            sim.advance(int(3 * per_contact) + 5)
-            vel = sim.particles.velocities
-            es.append((vel[1, 0] - vel[0, 0]) / (2 * v))
-        wall = time.perf_counter() - t0
-        e = float(np.mean(es))
-        record(dict(study="restitution", steps_per_contact=per_contact, dt=tc / per_contact, e=e, e_exact=e_exact,
-                    relative_error=abs(e - e_exact) / e_exact, spread=float(np.std(es)) / e_exact,
-                    steps_per_collision=per_contact, wall_s=wall))
+    for wall in (False, True):
+        m_ij = mass if wall else mass / 2
+        tc = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], m_ij)
+        e_exact = restitution(SEED["stiffness_normal"], SEED["damping_normal"], m_ij)
+        for per_contact in PER_CONTACT:
+            t0 = time.perf_counter()
+            es = [collision(per_contact, phase, wall) for phase in np.linspace(0.0, 1.0, 8, endpoint=False)]
+            wall_s = time.perf_counter() - t0
+            e = float(np.mean(es))
+            record(dict(study="restitution-wall" if wall else "restitution", steps_per_contact=per_contact,
+                        dt=tc / per_contact, e=e, e_exact=e_exact, relative_error=abs(e - e_exact) / e_exact,
+                        spread=float(np.std(es)) / e_exact, worst=float(np.max(np.abs(np.array(es) - e_exact))) / e_exact,
+                        steps_per_collision=per_contact, wall_s=wall_s))
+
+
+RUPTURE_SPEEDS = (0.002, 0.02, 0.2)   # m/s: the band's γ̇ d, ten times it, an impact while filling
+RUPTURE_VOLUME = 2e-11                # m³, the fixed bridges of the studies
+
+
+def rupture_gap(per_contact, speed, phase):
+    """The gap [m] at which a fixed 20 nl bridge between two seed spheres is found ruptured, the pair
+    pulled apart at ``speed`` (both kinematic: no force moves them), the rupture gap s_c lying at ``phase``
+    (0..1) of a step's travel; and s_c. Steps to just before s_c, then one at a time."""
+    from wetdem.capillary import rupture_distance
+    sc = float(rupture_distance(RUPTURE_VOLUME, 20.0, R, R))
+    mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
+    dt = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], mass / 2) / per_contact
+    n_before = max(0, int(sc / (speed * dt)) - 3)
+    start = sc - (n_before + 3 + phase) * speed * dt      # s_c is crossed at that phase of the 4th step
+    scene = {"simulation": {"progress": False, "gravity": [0.0, 0.0, 0.0], "steps_per_contact": per_contact,
+                            "threads": 1},
+             "material": dict(SEED, friction=0.0),
+             "liquid": {"mode": "fixed", "bridge_volume": RUPTURE_VOLUME},
+             "particles": {"positions": [[0.0, 0.0, 0.0], [2 * R - 1e-9, 0.0, 0.0]], "radii": [R, R],
+                           "velocities": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], "kinematic": [0, 1]}}
+    sim = wetdem.Simulation(scene)
+    sim.advance(1)                                         # the bridge forms at the touching pair
+    assert sim.n_bridges() == 1
+    sim.particles.positions = np.array([[0.0, 0.0, 0.0], [2 * R + start - speed * dt, 0.0, 0.0]])
+    sim.particles.velocities = np.array([[0.0, 0.0, 0.0], [speed, 0.0, 0.0]])
+    sim.advance(n_before + 1)
+    for _ in range(20):
+        sim.advance(1)
+        if sim.n_bridges() == 0:
+            return float(sim.particles.positions[1, 0] - 2 * R), sc
+    raise RuntimeError("the bridge did not rupture")
+
+
+def rupture_vs_dt():
+    """The gap a bridge reaches before it ruptures, against Lian's s_c, over dt and pulling speed (8 phases
+    of s_c within a step): the overshoot is at most one step's travel v dt."""
+    for per_contact in PER_CONTACT:
+        for speed in RUPTURE_SPEEDS:
+            gaps = [rupture_gap(per_contact, speed, phase) for phase in np.linspace(0.0, 1.0, 8, endpoint=False)]
+            sc = gaps[0][1]
+            over = np.array([g - sc for g, _ in gaps])
+            mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
+            dt = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], mass / 2) / per_contact
+            record(dict(study="rupture", steps_per_contact=per_contact, speed=speed, dt=dt, s_c=sc,
+                        overshoot_max=float(over.max()), overshoot_min=float(over.min()),
+                        overshoot_max_rel=float(over.max() / sc), step_travel=speed * dt))
 
 
 def mini_from(start, overrides):
@@ -421,14 +488,14 @@ def width_figure(plt, rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("restitution", "shear", "cgwidth", "skin", "stability", "pareto"))
+    ap.add_argument("what", choices=("restitution", "rupture", "shear", "cgwidth", "skin", "stability", "pareto"))
     ap.add_argument("--start", help="settled state of the mini cell")
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--skins", default="0.05,0.1,0.2,0.25", help="skin: Verlet skins in mean diameters")
     args = ap.parse_args()
     if args.what in ("shear", "cgwidth", "skin") and not args.start:
         sys.exit("--start is required")
-    {"restitution": restitution_vs_dt, "stability": stability, "pareto": pareto}.get(args.what, lambda: None)()
+    {"restitution": restitution_vs_dt, "rupture": rupture_vs_dt, "stability": stability, "pareto": pareto}.get(args.what, lambda: None)()
     if args.what == "shear":
         shear_vs_dt(args.start, args.duration)
     if args.what == "cgwidth":
