@@ -1,15 +1,18 @@
 """Parameter studies on dask.distributed: ``wetdem study STUDY.toml`` (docs/studies.md).
 
-A study is a sweep over bridge volume and dialect of one scene: fixed-volume runs (every contact gets a
+A study is a sweep over bridge volume and dialect of one scene (and, where the study file asks, over the
+time-step resolution ``steps_per_contact`` and over independent fillings ``seeds``): fixed-volume runs (every contact gets a
 bridge of V_b; V_b = 0 is the dry run), migration runs whose initial water content matches the measured
 water content of a fixed run, and any explicit runs. Each run is one task on a dask.distributed cluster —
 a LocalCluster on this machine by default (one single-threaded worker process per core), or an existing
 cluster given by its scheduler address — and writes its own folder::
 
-    OUT/settle/settled.npz, done.json         the shared settled start (when [settle] is on)
+    OUT/settle/settled.npz, done.json         the shared settled start (when [settle] is on; with
+                                                study.seeds one per seed, OUT/settle-s<seed>/)
     OUT/<run>/fields.nc, series.nc, scene.toml, checkpoint.npz   as ``wetdem run``
     OUT/<run>/study.nc                          fields + run scalars + water-content windows, with
                                                 length-1 dimensions mode, dialect, bridge_volume
+                                                (and steps_per_contact, seed when swept)
     OUT/<run>/done.json                         written last: the run is complete
 
 ``done.json`` carries a key (a hash of the resolved scene and the study settings); a re-run skips every
