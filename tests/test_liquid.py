@@ -6,6 +6,7 @@ import pytest
 
 import wetdem
 from scenes import placed_scene, random_box_scene
+from wetdem.errors import SceneError
 
 R = 1.1e-3
 THETA_DEG = 20.0
@@ -126,7 +127,9 @@ CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", No
          ("wetdem", {"rupture_rule": "to-bridges", "bridge_fraction": 0.5}),
          ("wetdem", {"rupture_rule": "fill-deficits", "min_film_volume": 1e-13}),
          ("yade", {"particle_conserve": True}), ("wetdem", {"formation": "cap-share"}),
-         ("wetdem", {"wet_walls": True}), ("mercurydpm", {"wet_walls": True})]
+         ("wetdem", {"walls": "dry"}), ("mercurydpm", {"walls": "dry"}),
+         ("wetdem", {"walls": "film", "wall_film": 1e-9, "wall_offer": 1e-11}),
+         ("yade", {"walls": "reservoir", "wall_offer": 1e-11})]
 
 
 @pytest.mark.parametrize("dialect, rules", CASES)
@@ -195,7 +198,7 @@ def test_wet_wall_bridge_from_particle_film_only():
     and its rupture gives it all back."""
     v = 1e-11
     scene = placed_scene([[0, 0, R + 1e-5]], [R], [[0, 0, -0.3]], material={"friction": 0.0},
-                         liquid={"mode": "migration", "film_volume": v, "max_bridge_volume": 4e-11, "wet_walls": True},
+                         liquid={"mode": "migration", "film_volume": v, "max_bridge_volume": 4e-11, "walls": "dry"},
                          walls=[{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}])
     sim = wetdem.Simulation(scene)
     seen_bridge = False
@@ -208,6 +211,76 @@ def test_wet_wall_bridge_from_particle_film_only():
     assert seen_bridge and sim.n_bridges() == 0
     assert sim.particles.film_volumes[0] == v
     assert sim.particles.velocities[0, 2] > 0      # it got away
+
+
+def bounce_on_wall(walls, film, steps=600, **liquid):
+    """A grain of film ``film`` dropped on a plane wall with liquid.walls = ``walls``: the simulation after
+    it got away, and the largest wall-bridge volume and the films and wall store while the bridge lasted."""
+    scene = placed_scene([[0, 0, R + 1e-5]], [R], [[0, 0, -0.3]], material={"friction": 0.0},
+                         liquid=dict({"mode": "migration", "film_volume": film, "max_bridge_volume": 4e-11,
+                                      "walls": walls}, **liquid),
+                         walls=[{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}])
+    sim = wetdem.Simulation(scene)
+    during = None
+    for _ in range(steps):
+        sim.advance(1)
+        if sim.n_bridges() and during is None:
+            during = (float(sim.liquid.wall_bridge.sum()), float(sim.particles.film_volumes[0]),
+                      float(sim.liquid.wall_store.sum()))
+    assert during is not None and sim.n_bridges() == 0 and sim.particles.velocities[0, 2] > 0
+    return sim, during
+
+
+def test_film_wall_wets_a_dry_grain():
+    """A dry grain on a film wall: the bridge takes wall_offer from the wall's store, and its rupture leaves
+    half of it on the grain; the film, bridge and store volumes add up to the start's."""
+    store, offer = 1e-9, 1e-11
+    sim, (bridge, film, wall) = bounce_on_wall("film", 0.0, wall_film=store, wall_offer=offer)
+    assert (bridge, film, wall) == (offer, 0.0, store - offer)
+    assert sim.particles.film_volumes[0] == 0.5 * offer
+    assert sim.liquid.wall_store[0] == pytest.approx(store - 0.5 * offer, rel=1e-15)
+    balance = sim.liquid_balance()
+    assert balance["wall"] == sim.liquid.wall_store[0] and balance["total"] == pytest.approx(store, rel=1e-15)
+
+
+def test_film_wall_gives_at_most_what_it_holds_and_the_cap_scales_both_parts():
+    """A film wall holding less than wall_offer gives what it holds; a bridge over V_max takes both parts
+    scaled down in proportion."""
+    sim, (bridge, film, wall) = bounce_on_wall("film", 1e-11, wall_film=3e-12, wall_offer=1e-11)
+    assert bridge == pytest.approx(1.3e-11, rel=1e-15) and wall == 0.0
+    sim, (bridge, film, wall) = bounce_on_wall("film", 3e-11, wall_film=1e-9, wall_offer=3e-11)
+    assert bridge == pytest.approx(4e-11, rel=1e-15)            # V_max; half from each side
+    assert film == pytest.approx(1e-11, rel=1e-12) and wall == pytest.approx(1e-9 - 2e-11, rel=1e-15)
+
+
+def test_reservoir_wall_counts_what_it_gave():
+    """A reservoir wall never runs out: its store starts at 0 and holds the net liquid it took (negative
+    when it gave), so films + bridges + store stay the start's film."""
+    v, offer = 1e-11, 2e-11
+    sim, (bridge, film, wall) = bounce_on_wall("reservoir", v, wall_offer=offer)
+    assert (bridge, film, wall) == (v + offer, 0.0, -offer)
+    assert sim.particles.film_volumes[0] == pytest.approx(0.5 * (v + offer), rel=1e-15)
+    assert sim.liquid.wall_store[0] == pytest.approx(0.5 * (v - offer), rel=1e-15)
+    assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-15)
+
+
+def test_wall_store_travels_with_the_saved_state(tmp_path):
+    """A saved state keeps the walls' liquid: a run from it continues with the same stores, and a scene
+    whose walls hold no store refuses it (the liquid would be lost)."""
+    from wetdem.io.state_file import save_state
+    sim, _ = bounce_on_wall("film", 0.0, wall_film=1e-9, wall_offer=1e-11)
+    path = str(tmp_path / "state.npz")
+    save_state(path, sim)
+    liquid = {"mode": "migration", "film_volume": 0.0, "max_bridge_volume": 4e-11}
+    walls = [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}]
+    again = wetdem.Simulation({"simulation": {"progress": False, "gravity": [0, 0, 0]}, "material": {"friction": 0.0},
+                               "particles": {"start": path},
+                               "liquid": dict(liquid, walls="film", wall_film=1e-9, wall_offer=1e-11), "walls": walls})
+    assert again.liquid.wall_store[0] == sim.liquid.wall_store[0]
+    assert again.liquid_balance()["total"] == sim.liquid_balance()["total"]
+    with pytest.raises(SceneError, match="particles.start.*walls hold liquid"):
+        wetdem.Simulation({"simulation": {"progress": False, "gravity": [0, 0, 0]}, "material": {"friction": 0.0},
+                           "particles": {"start": path}, "liquid": liquid, "walls": walls})
 
 
 @pytest.mark.parametrize("threads", [1, 2])

@@ -350,7 +350,9 @@ KEYS_WITHOUT_EFFECT = [
     ("none", {"contact_angle_deg": 10.0}, "liquid.contact_angle_deg", "contact angle"),
     ("none", {"rupture": "lian"}, "liquid.rupture", "rupture distance"),
     ("none", {"formation": "whole-film"}, "liquid.formation", "formation"),
-    ("none", {"wet_walls": True}, "liquid.wet_walls", "particle-wall bridges"),
+    ("none", {"walls": "dry"}, "liquid.walls", "analytic walls"),
+    ("fixed", {"bridge_volume": 1e-11, "wall_offer": 1e-12}, "liquid.wall_offer", "each bridge"),
+    ("fixed", {"bridge_volume": 1e-11, "wall_film": 1e-9}, "liquid.wall_film", "at start"),
 ]
 
 
@@ -364,9 +366,30 @@ def test_keys_without_effect_in_the_mode_are_refused(mode, keys, key, text):
     assert msg.count("\n") == 0
 
 
+WALL_LIQUID_ERRORS = [
+    ({"mode": "fixed", "bridge_volume": 1e-11, "walls": "film"}, "liquid.walls", "needs films"),
+    ({"mode": "migration", "walls": "reservoir"}, "liquid.wall_offer", "is required"),
+    ({"mode": "migration", "walls": "dry", "wall_offer": 1e-11}, "liquid.wall_offer", "film or reservoir walls only"),
+    ({"mode": "migration", "walls": "reservoir", "wall_offer": 1e-11, "wall_film": 1e-9}, "liquid.wall_film",
+     "film walls only"),
+    ({"mode": "migration", "walls": "film", "wall_offer": -1e-11}, "liquid.wall_offer", "> 0"),
+]
+
+
+@pytest.mark.parametrize("liquid,key,text", WALL_LIQUID_ERRORS, ids=[c[1] + "-" + c[2] for c in WALL_LIQUID_ERRORS])
+def test_wall_liquid_keys_are_checked(liquid, key, text):
+    data = small_scene()
+    data["liquid"] = dict(liquid)
+    if liquid["mode"] == "migration":
+        data["liquid"].update(film_volume=1e-11, max_bridge_volume=4e-11)
+    assert _refused(data, key, text).count("\n") == 0
+
+
 @pytest.mark.parametrize("liquid", [{"mode": "none"}, {"mode": "fixed", "bridge_volume": 1e-11},
                                     {"mode": "migration", "water_content": 0.01, "max_bridge_volume": 4e-11},
-                                    {"mode": "none", "model": "willett-analytic", "wet_walls": False}])
+                                    {"mode": "none", "model": "willett-analytic", "walls": "none"},
+                                    {"mode": "migration", "water_content": 0.01, "max_bridge_volume": 4e-11,
+                                     "walls": "film", "wall_film": 1e-9, "wall_offer": 1e-11}])
 def test_resolved_scene_written_back_loads_again(liquid):
     """A resolved scene holds every key with its default (what --resume reads): not refused."""
     data = small_scene()

@@ -1015,7 +1015,7 @@ class FieldRecorder:
         self._last = sim.step_count
         self.times.append(sim.time)
         balance = sim.liquid_balance()
-        self.liquid_total += balance["total"]
+        self.liquid_total += balance["total"] - balance["wall"]      # what lies on the particles
         if sim.wet:
             fixed = sim.P.inv_mass == 0
             if fixed.any():
@@ -1319,8 +1319,8 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
         cell_angular_velocity=float(omega),
         liquid_total_mean=float(liquid_total),
         liquid_fixed_mean=float(liquid_fixed),
-        comment="fixed (rough-wall) particles are left out of every field; liquid_total_mean is the simulation's "
-                "total liquid (mean over the snapshots), liquid_fixed_mean the part on fixed particles; the binned "
-                "total is sum(liquid_volume)",
+        comment="fixed (rough-wall) particles are left out of every field; liquid_total_mean is the particles' "
+                "liquid, films and bridges (mean over the snapshots; not the walls' stores), liquid_fixed_mean "
+                "the part on fixed particles; the binned total is sum(liquid_volume)",
         scene=scene)
     return ds

@@ -42,7 +42,7 @@ from numba.extending import overload
 from . import capillary_laws
 from .dialects import VISCOUS_GAP_RULES, VISCOUS_LEVERS, resolved_switches
 from .errors import SceneError
-from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
+from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
 
 Liquid = namedtuple("Liquid", [
     "film",          # (N,) m^3, film volume on each particle (stored order)
@@ -54,7 +54,8 @@ Liquid = namedtuple("Liquid", [
                      #   loop (stretched bridges, formations, the law at contact), chunk c's from bounds[c]
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
-    "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 unless liquid.wet_walls)
+    "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 with liquid.walls = "none")
+    "wall_store",    # (W,) m^3, the liquid each wall holds (film walls; reservoir walls: the net liquid taken)
     "wall_event",    # (N, W) uint8
     "slots_k",       # (64,) int64 scratch: the bridges of one particle
     "slots_room",    # (64,) m^3 scratch: their room to V_max
@@ -81,13 +82,15 @@ def _liquid_arrays(NL, liquid):
 
 # lpar (VISCOSITY [Pa s], 0: no viscous force; VISCOUS_MIN_GAP [m] and VISCOUS_MIN_GAP_RATIO [1]: the smallest
 # gap of the viscous force, s_min = max(VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO R_eff), wetdem.bridge_law)
+# WALL_OFFER [m^3]: what a film or reservoir wall puts into each new bridge
 (GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF, VISCOSITY,
- VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO) = range(13)
-N_LPAR = 13
-# lint (VISCOUS_GAP_RULE: dialects.VISCOUS_GAP_RULES; VISCOUS_LEVER: dialects.VISCOUS_LEVERS)
+ VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO, WALL_OFFER) = range(14)
+N_LPAR = 14
+# lint (VISCOUS_GAP_RULE: dialects.VISCOUS_GAP_RULES; VISCOUS_LEVER: dialects.VISCOUS_LEVERS; WALL_LIQUID:
+# liquid_rules.WALL_LIQUIDS)
 (MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE, EVENT_ORDER,
- FORCE_AT_FORMATION, PARTICLE_CONSERVE, VISCOUS_GAP_RULE, VISCOUS_LEVER) = range(14)
-N_LINT = 14
+ FORCE_AT_FORMATION, PARTICLE_CONSERVE, VISCOUS_GAP_RULE, VISCOUS_LEVER, WALL_LIQUID) = range(15)
+N_LINT = 15
 
 FIXED, MIGRATION = 1, 2
 FORM, BREAK = 1, 2
@@ -137,16 +140,20 @@ def make_liquid(scene, radii, n_chunks, n_walls):
         lpar[VISCOUS_MIN_GAP] = table["viscous_min_gap"]
     lint[VISCOUS_GAP_RULE] = VISCOUS_GAP_RULES[dialect.viscous_gap_rule]
     lint[VISCOUS_LEVER] = VISCOUS_LEVERS[dialect.viscous_lever]
+    lint[WALL_LIQUID] = WALL_LIQUIDS[table["walls"]]
+    lpar[WALL_OFFER] = table["wall_offer"] or 0.0
     n = len(radii)
     film = np.zeros(n)
     if lint[MODE] == MIGRATION:
         film = initial_films(scene, radii)
-    walls = n_walls if table["wet_walls"] else 0
+    walls = n_walls if table["walls"] != "none" else 0
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
                   found=np.zeros((n_chunks, listed, 2), np.int64), pending=np.zeros(n, np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
-                  wall_bridge=np.zeros((n, walls)), wall_event=np.zeros((n, walls), np.uint8),
+                  wall_bridge=np.zeros((n, walls)),
+                  wall_store=np.full(walls, table["wall_film"] if table["walls"] == "film" else 0.0),
+                  wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
 
 
@@ -569,12 +576,20 @@ def follow_ruptures(radius, nl, liquid, pairs, n_flagged):
             _follow_liquid(nl.j[k], nl, liquid.film, radius, liquid.lpar, liquid.slots_k, liquid.slots_room)
 
 
+WALL_FILM, WALL_RESERVOIR = WALL_LIQUIDS["film"], WALL_LIQUIDS["reservoir"]
+
+
 @njit(cache=True)
 def _wall_events(radius, liquid):
-    """Particle-wall bridges: formed from the particle film only (above V_min, up to V_max), returned to it
-    whole; fixed mode: V_b on formation, removed at rupture."""
-    film, lpar = liquid.film, liquid.lpar
+    """Particle-wall bridges, serially in particle and wall order. Formation: the particle offers its film
+    above V_min; a film wall adds WALL_OFFER from its store (at most what it holds), a reservoir wall
+    WALL_OFFER; both parts scaled down together to the cap V_max. Rupture: a dry wall's bridge goes back
+    whole to the particle; a film or reservoir wall takes half back into its store. Fixed mode: V_b on
+    formation, removed at rupture. Every operation moves volume between the film, the bridge and the store."""
+    film, lpar, store = liquid.film, liquid.lpar, liquid.wall_store
     fixed = liquid.lint[MODE] == FIXED
+    walled = liquid.lint[WALL_LIQUID] == WALL_FILM or liquid.lint[WALL_LIQUID] == WALL_RESERVOIR
+    reservoir = liquid.lint[WALL_LIQUID] == WALL_RESERVOIR
     wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
     for i in range(wall_bridge.shape[0]):
         for w in range(wall_bridge.shape[1]):
@@ -585,11 +600,29 @@ def _wall_events(radius, liquid):
             if e == FORM:
                 if fixed:
                     wall_bridge[i, w] = lpar[FIXED_VOLUME]
-                else:
-                    o = min(max(film[i] - lpar[V_MIN], 0.0), _bridge_cap(lpar, radius[i], radius[i]))
-                    wall_bridge[i, w] = o
-                    film[i] -= o
+                    continue
+                o = max(film[i] - lpar[V_MIN], 0.0)
+                ow = 0.0
+                if walled:
+                    ow = lpar[WALL_OFFER] if reservoir else min(lpar[WALL_OFFER], max(store[w], 0.0))
+                cap = _bridge_cap(lpar, radius[i], radius[i])
+                if o + ow > cap:
+                    if ow == 0.0:
+                        o = cap
+                    else:
+                        scale = cap / (o + ow)
+                        o *= scale
+                        ow *= scale
+                wall_bridge[i, w] = o + ow
+                film[i] -= o
+                store[w] -= ow
             else:
+                volume = wall_bridge[i, w]
                 if not fixed:
-                    film[i] += wall_bridge[i, w]
+                    if walled:
+                        back = 0.5 * volume
+                        film[i] += volume - back
+                        store[w] += back
+                    else:
+                        film[i] += volume
                 wall_bridge[i, w] = 0.0

@@ -21,7 +21,7 @@ from .capillary_laws import MODEL_IDS, RUPTURE_IDS
 from .dialects import DIALECTS, resolved_switches
 from .errors import SceneError
 from .geometry.walls import WALL_KINDS
-from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES
+from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
 
 
 @dataclass(frozen=True)
@@ -166,8 +166,16 @@ SCHEMA = Table({
                                  "gave at formation and pushed in since) instead of half (YADE's "
                                  "LiqControl.particleconserve); with to-films, to-bridges, fill-deficits",
                                  default=False, modes=("migration",)),
-        "wet_walls": Key("bool", doc="particle-wall bridges (from the particle film only)", default=False,
-                         modes=WET),
+        "walls": Key("choice", doc="liquid of the analytic walls: none (no particle-wall bridges); dry (bridges fed "
+                     "by the particle's film alone and returned whole to it; fixed mode: V_b); film (each wall holds a "
+                     "film store, liquid.wall_film at start, that puts wall_offer into each new bridge while it lasts "
+                     "and takes half of a ruptured bridge back); reservoir (as film, with a store that never runs "
+                     "out: it holds the net liquid the walls took, negative when they gave)", default="none",
+                     choices=tuple(WALL_LIQUIDS), modes=WET),
+        "wall_film": Key("float", "m^3", "walls = film: the liquid each analytic wall holds at start", 0.0, low=0.0,
+                         modes=("migration",)),
+        "wall_offer": Key("float", "m^3", "walls = film or reservoir: the liquid a wall puts into each bridge that "
+                          "forms on it (a film wall: at most what it holds)", positive=True, modes=("migration",)),
         "viscosity": Key("float", "Pa s", "dynamic viscosity eta of the liquid: each particle-particle bridge adds "
                          "the lubrication forces, normal -6 pi eta R^2 v_n/s and tangential -6 pi eta R (8/15 ln(R/s) "
                          "+ 0.9588) v_t with R = r_i r_j/(r_i + r_j) (docs/liquid.md, Viscous forces); 0 = none",
@@ -710,6 +718,24 @@ def check_mode_keys(table):
                              f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
 
 
+def check_wall_liquid(table):
+    """liquid.walls against the mode and the wall keys (SceneError naming the key)."""
+    walls = table["walls"]
+    if walls in ("film", "reservoir"):
+        if table["mode"] != "migration":
+            raise SceneError("liquid.walls", f"'{walls}' needs films (liquid.mode = 'migration'); fixed-volume "
+                             "bridges take no liquid from a wall: use 'dry' or 'none'", walls)
+        if table["wall_offer"] is None:
+            raise SceneError("liquid.wall_offer", f"is required with liquid.walls = '{walls}': the liquid [m^3] a "
+                             "wall puts into each bridge that forms on it")
+    elif table["wall_offer"] is not None:
+        raise SceneError("liquid.wall_offer", f"has no effect with liquid.walls = '{walls}' (film or reservoir "
+                         "walls only); remove it", table["wall_offer"])
+    if walls != "film" and table["wall_film"] != 0.0:
+        raise SceneError("liquid.wall_film", f"has no effect with liquid.walls = '{walls}' (film walls only); "
+                         "remove it", table["wall_film"])
+
+
 #: the [liquid] keys that give the initial films in migration mode (exactly one of them)
 FILM_KEYS = ("film_volume", "water_content", "film_volumes", "film_file")
 
@@ -725,6 +751,7 @@ def check_liquid_table(scene):
     if table["viscous_min_gap"] != "auto" and table["viscosity"] == 0.0:
         raise SceneError("liquid.viscous_min_gap", "has no effect without viscous forces (liquid.viscosity = 0); "
                          "remove it or give liquid.viscosity [Pa s]", table["viscous_min_gap"])
+    check_wall_liquid(table)
     if mode == "fixed" and not table["bridge_volume"]:
         raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
     if mode == "migration":

@@ -584,12 +584,14 @@ class Simulation:
                    + np.count_nonzero(self.liquid.wall_bridge > 0.0))
 
     def liquid_balance(self):
-        """Liquid in films, in bridges (particle-particle and particle-wall) and in total [m³]."""
+        """Liquid in films, in bridges (particle-particle and particle-wall), in the wall stores (film walls;
+        reservoir walls: the net liquid they took, negative when they gave) and in total [m³]."""
         if not self.wet:
-            return {"film": 0.0, "bridge": 0.0, "total": 0.0}
+            return {"film": 0.0, "bridge": 0.0, "wall": 0.0, "total": 0.0}
         film = float(self.liquid.film.sum())
         bridge = float(self.NL.bridge[:self.NL.start[-1]].sum() + self.liquid.wall_bridge.sum())
-        return {"film": film, "bridge": bridge, "total": film + bridge}
+        wall = float(self.liquid.wall_store.sum())
+        return {"film": film, "bridge": bridge, "wall": wall, "total": film + bridge + wall}
 
     def _pair_rows(self, selected):
         n_pairs = self.NL.start[-1]

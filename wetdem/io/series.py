@@ -9,7 +9,9 @@ COLUMNS = {
     # name: (units, long_name)
     "liquid_film": ("m3", "liquid volume held in particle films"),
     "liquid_bridge": ("m3", "liquid volume held in capillary bridges"),
-    "liquid_total": ("m3", "total liquid volume (films + bridges)"),
+    "liquid_wall": ("m3", "liquid held by the analytic walls (liquid.walls = film; reservoir: the net liquid the "
+                    "walls took, negative when they gave)"),
+    "liquid_total": ("m3", "total liquid volume (films + bridges + walls)"),
     "n_contacts": ("1", "touching particle-particle pairs"),
     "n_wall_contacts": ("1", "touching particle-wall pairs"),
     "n_bridges": ("1", "capillary bridges (touching or stretched)"),
@@ -43,6 +45,7 @@ class SeriesRecorder:
         self.time.append(sim.time)
         self.rows["liquid_film"].append(balance["film"])
         self.rows["liquid_bridge"].append(balance["bridge"])
+        self.rows["liquid_wall"].append(balance["wall"])
         self.rows["liquid_total"].append(balance["total"])
         self.rows["n_contacts"].append(sim.n_contacts())
         self.rows["n_wall_contacts"].append(sim.n_wall_contacts())

@@ -35,6 +35,7 @@ ARRAYS = {
     "wall_touch": (("n", None), "iub", False),
     "wall_xi": (("n", None, 3), "f", False),
     "wall_bridge": (("n", None), "f", False),
+    "wall_store": ((None,), "f", False),
 }
 NON_NEGATIVE = ("film_volumes", "pair_bridge", "pair_share", "wall_bridge")
 
@@ -122,6 +123,7 @@ def state_arrays(sim):
         arrays["wall_xi"] = sim.walls.xi[order]
     if sim.wet:
         arrays["wall_bridge"] = sim.liquid.wall_bridge[order]
+        arrays["wall_store"] = sim.liquid.wall_store
     return arrays
 
 
@@ -190,6 +192,14 @@ def restore_history(sim, state):
         sim.NL.share[:m] = share
         if str(state.get("liquid_mode", "none")) == "migration" and sim.migrating:
             sim.liquid.film[:] = state["film_volumes"]   # a wet start keeps its films; a dry one takes the scene's
+            if "wall_store" in state:                    # ... and its walls' liquid
+                if state["wall_store"].shape == sim.liquid.wall_store.shape:
+                    sim.liquid.wall_store[:] = state["wall_store"]
+                elif np.any(state["wall_store"] != 0.0):
+                    raise SceneError("particles.start", f"the saved state's {len(state['wall_store'])} walls hold "
+                                     "liquid, but this scene has liquid.walls = "
+                                     f"'{sim.scene['liquid']['walls']}' with {len(sim.liquid.wall_store)} wall "
+                                     "stores; refusing to drop it")
         if "wall_bridge" in state and state["wall_bridge"].shape == sim.liquid.wall_bridge.shape:
             sim.liquid.wall_bridge[:] = state["wall_bridge"]
     elif np.any(bridge > 0):
