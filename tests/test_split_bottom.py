@@ -130,3 +130,38 @@ def test_settled_cell_restarts_at_another_liquid_setting(tmp_path):
     assert wet.liquid_balance()["total"] == pytest.approx(2e-11 * wet.n_bridges(), rel=1e-12)
     wet.run(0.02)
     assert np.all(wet.particles.velocities[wet.particles.carriers == 0] == 0.0)
+
+
+def test_dry_rough_walls_neither_give_nor_take_liquid(tmp_path):
+    """liquid.rough_walls = "dry": the rough-wall particles start without films and never get any, although
+    the free grains bridge to them (each such bridge is fed by the free grain and gives it everything back);
+    the liquid total stays the free grains' films. The default ("film") wets the rough grains too, and a dry-
+    rough run refuses a saved state whose rough grains hold film."""
+    from wetdem.io.state_file import save_state
+    over = {"particles.count": 400, "particles.settle_max_time": 0.1, "simulation.progress": False}
+    sims = {}
+    for rough in ("film", "dry"):
+        sim = wetdem.Simulation(wetdem.load_scene(MINI, dict(over, **{"liquid.rough_walls": rough})))
+        start = sim.liquid_balance()["total"]
+        rough_rows = sim.particles.carriers >= 0
+        films = []
+        for _ in range(4):
+            sim.run(0.02)
+            films.append(sim.particles.film_volumes[rough_rows].sum())
+        pairs, volumes = sim.bridges()
+        to_rough = rough_rows[pairs].any(axis=1)
+        assert to_rough.sum() > 10 and np.all(volumes[to_rough] > 0)
+        assert sim.liquid_balance()["total"] == pytest.approx(start, rel=1e-12)
+        sims[rough] = (sim, start, films)
+    assert min(sims["film"][2]) > 0
+    dry, start, films = sims["dry"]
+    assert max(films) == 0.0
+    free = dry.particles.carriers < 0
+    radii = dry.particles.radii
+    expected = dry.scene["liquid"]["water_content"] * np.sum(4 / 3 * np.pi * radii[free] ** 3)
+    assert start == pytest.approx(expected, rel=1e-12)
+    path = str(tmp_path / "film.npz")
+    save_state(path, sims["film"][0])
+    with pytest.raises(SceneError, match="liquid.rough_walls.*rough-wall particles hold"):
+        wetdem.Simulation(wetdem.load_scene(MINI, dict(over, **{"liquid.rough_walls": "dry", "particles.start": path,
+                                                               "particles.settle": False})))

@@ -353,6 +353,7 @@ KEYS_WITHOUT_EFFECT = [
     ("none", {"walls": "dry"}, "liquid.walls", "analytic walls"),
     ("fixed", {"bridge_volume": 1e-11, "wall_offer": 1e-12}, "liquid.wall_offer", "each bridge"),
     ("fixed", {"bridge_volume": 1e-11, "wall_film": 1e-9}, "liquid.wall_film", "at start"),
+    ("fixed", {"bridge_volume": 1e-11, "rough_walls": "dry"}, "liquid.rough_walls", "rough-wall particles"),
 ]
 
 
@@ -373,6 +374,7 @@ WALL_LIQUID_ERRORS = [
     ({"mode": "migration", "walls": "reservoir", "wall_offer": 1e-11, "wall_film": 1e-9}, "liquid.wall_film",
      "film walls only"),
     ({"mode": "migration", "walls": "film", "wall_offer": -1e-11}, "liquid.wall_offer", "> 0"),
+    ({"mode": "migration", "rough_walls": "dry"}, "liquid.rough_walls", "without rough-wall particles"),
 ]
 
 
@@ -417,7 +419,7 @@ def test_model_and_study_files_load():
                 over["liquid.water_content"] = 0.01
             wetdem.load_scene(study["scene"], over)
             runs += 1
-    assert len(models) == 4 and len(studies) == 2 and runs > 10
+    assert len(models) == 4 and len(studies) == 3 and runs > 10
 
 
 def test_unsettled_packing_is_reported(tmp_path):

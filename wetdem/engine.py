@@ -491,6 +491,7 @@ def _permute_particles(P, walls, liquid, S, order):
         permute_rows(walls.xi, order, S.w3)
     if liquid is not None:
         permute_rows(liquid.film, order, S.v1)
+        permute_rows(liquid.dry, order, S.i32)
         if liquid.wall_bridge.shape[1] > 0:
             permute_rows(liquid.wall_bridge, order, S.w3f)
             permute_rows(liquid.wall_event, order, S.w1)

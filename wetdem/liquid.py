@@ -55,6 +55,8 @@ Liquid = namedtuple("Liquid", [
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
     "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 with liquid.walls = "none")
+    "dry",           # (N,) int32, 1: the particle holds no liquid (liquid.rough_walls = "dry": the rough-wall
+                     #   particles), its part of a ruptured bridge goes to the other particle
     "wall_store",    # (W,) m^3, the liquid each wall holds (film walls; reservoir walls: the net liquid taken)
     "wall_event",    # (N, W) uint8
     "slots_k",       # (64,) int64 scratch: the bridges of one particle
@@ -99,9 +101,10 @@ FORM, BREAK = 1, 2
 EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
-def make_liquid(scene, radii, n_chunks, n_walls):
+def make_liquid(scene, radii, carrier, n_chunks, n_walls):
     """Liquid arrays for a wet scene (films from film_volume, water_content, film_volumes or film_file, in the
-    user's particle order as ``radii``), or None when dry."""
+    user's particle order as ``radii`` and ``carrier``, the wall that carries each particle or -1), or None
+    when dry. With liquid.rough_walls = "dry" the rough-wall particles (carrier >= 0) hold no film."""
     table = scene["liquid"]
     if table["mode"] == "none":
         return None
@@ -144,14 +147,18 @@ def make_liquid(scene, radii, n_chunks, n_walls):
     lpar[WALL_OFFER] = table["wall_offer"] or 0.0
     n = len(radii)
     film = np.zeros(n)
+    dry = np.zeros(n, np.int32)
     if lint[MODE] == MIGRATION:
         film = initial_films(scene, radii)
+        if table["rough_walls"] == "dry":
+            dry[:] = carrier >= 0
+            film[dry == 1] = 0.0
     walls = n_walls if table["walls"] != "none" else 0
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
                   found=np.zeros((n_chunks, listed, 2), np.int64), pending=np.zeros(n, np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
-                  wall_bridge=np.zeros((n, walls)),
+                  dry=dry, wall_bridge=np.zeros((n, walls)),
                   wall_store=np.full(walls, table["wall_film"] if table["walls"] == "film" else 0.0),
                   wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
@@ -502,8 +509,9 @@ def _formations(radius, nl, liquid, pairs, n_flagged):
 @njit(cache=True)
 def _ruptures(radius, nl, liquid, pairs, n_flagged):
     """The ruptures among the flagged pairs: each particle's part of V_b (half; with own-share or
-    particle_conserve in proportion to what it gave; proportional-exchange in proportion to r³) goes back by
-    the rupture rule (:func:`_return_liquid`); in fixed mode the liquid is removed."""
+    particle_conserve in proportion to what it gave; proportional-exchange in proportion to r³; all of it
+    when the other particle holds no liquid, ``liquid.dry``) goes back by the rupture rule
+    (:func:`_return_liquid`); in fixed mode the liquid is removed."""
     film, lpar, lint = liquid.film, liquid.lpar, liquid.lint
     partner, bridge, share, event = nl.j, nl.bridge, nl.share, nl.event
     fixed = lint[MODE] == FIXED
@@ -530,6 +538,10 @@ def _ruptures(radius, nl, liquid, pairs, n_flagged):
             gi = v * wi / (wi + radius[j] ** 3)
         else:
             gi = 0.5 * v
+        if liquid.dry[i]:                # a particle that holds no liquid gives its part to the other one
+            gi = 0.0
+        elif liquid.dry[j]:
+            gi = v
         _return_liquid(i, gi, k, nl, film, radius, lpar, rrule, liquid.slots_k, liquid.slots_room)
         _return_liquid(j, v - gi, k, nl, film, radius, lpar, rrule, liquid.slots_k, liquid.slots_room)
 

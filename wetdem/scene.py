@@ -172,6 +172,10 @@ SCHEMA = Table({
                      "and takes half of a ruptured bridge back); reservoir (as film, with a store that never runs "
                      "out: it holds the net liquid the walls took, negative when they gave)", default="none",
                      choices=tuple(WALL_LIQUIDS), modes=WET),
+        "rough_walls": Key("choice", doc="liquid of the rough-wall particles of a rough split-bottom cell: film "
+                           "(they carry films like the grains and follow the pair rules); dry (they hold no liquid: a "
+                           "bridge with one is fed by the other particle alone and gives it all back at rupture)",
+                           default="film", choices=("film", "dry"), modes=("migration",)),
         "wall_film": Key("float", "m^3", "walls = film: the liquid each analytic wall holds at start", 0.0, low=0.0,
                          modes=("migration",)),
         "wall_offer": Key("float", "m^3", "walls = film or reservoir: the liquid a wall puts into each bridge that "
@@ -718,8 +722,13 @@ def check_mode_keys(table):
                              f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
 
 
-def check_wall_liquid(table):
-    """liquid.walls against the mode and the wall keys (SceneError naming the key)."""
+def check_wall_liquid(scene):
+    """liquid.walls and liquid.rough_walls against the mode, the geometry and the wall keys (SceneError
+    naming the key)."""
+    table, geo = scene["liquid"], scene["geometry"]
+    if table["rough_walls"] == "dry" and not (geo["kind"] == "split-bottom" and geo["walls"] == "rough"):
+        raise SceneError("liquid.rough_walls", "has no effect without rough-wall particles (geometry.kind = "
+                         "'split-bottom' with geometry.walls = 'rough'); remove it", table["rough_walls"])
     walls = table["walls"]
     if walls in ("film", "reservoir"):
         if table["mode"] != "migration":
@@ -751,7 +760,7 @@ def check_liquid_table(scene):
     if table["viscous_min_gap"] != "auto" and table["viscosity"] == 0.0:
         raise SceneError("liquid.viscous_min_gap", "has no effect without viscous forces (liquid.viscosity = 0); "
                          "remove it or give liquid.viscosity [Pa s]", table["viscous_min_gap"])
-    check_wall_liquid(table)
+    check_wall_liquid(scene)
     if mode == "fixed" and not table["bridge_volume"]:
         raise SceneError("liquid.bridge_volume", "must be > 0 [m^3] in fixed mode", table["bridge_volume"])
     if mode == "migration":

@@ -279,7 +279,7 @@ class Simulation:
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list), chunks)
         capacity = 8 * n + 64
-        self.liquid = make_liquid(self.scene, radii, chunks, len(self.wall_list))
+        self.liquid = make_liquid(self.scene, radii, carrier, chunks, len(self.wall_list))
         self.wet = self.liquid is not None
         self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
         self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)

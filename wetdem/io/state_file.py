@@ -192,6 +192,11 @@ def restore_history(sim, state):
         sim.NL.share[:m] = share
         if str(state.get("liquid_mode", "none")) == "migration" and sim.migrating:
             sim.liquid.film[:] = state["film_volumes"]   # a wet start keeps its films; a dry one takes the scene's
+            held = float(sim.liquid.film[sim.liquid.dry == 1].sum())
+            if held > 0.0:
+                raise SceneError("liquid.rough_walls", f"is 'dry', but the saved state's rough-wall particles hold "
+                                 f"{held:.3g} m^3 of film; start from a dry state or from a run with dry rough "
+                                 "walls (refusing to drop the liquid)")
             if "wall_store" in state:                    # ... and its walls' liquid
                 if state["wall_store"].shape == sim.liquid.wall_store.shape:
                     sim.liquid.wall_store[:] = state["wall_store"]
