@@ -279,7 +279,7 @@ class Simulation:
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list), chunks)
         capacity = 8 * n + 64
-        self.liquid = make_liquid(self.scene, radii, chunks, len(self.wall_list))
+        self.liquid = make_liquid(self.scene, radii, carrier, chunks, len(self.wall_list))
         self.wet = self.liquid is not None
         self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
         self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
@@ -584,12 +584,14 @@ class Simulation:
                    + np.count_nonzero(self.liquid.wall_bridge > 0.0))
 
     def liquid_balance(self):
-        """Liquid in films, in bridges (particle-particle and particle-wall) and in total [m³]."""
+        """Liquid in films, in bridges (particle-particle and particle-wall), in the wall stores (film walls;
+        reservoir walls: the net liquid they took, negative when they gave) and in total [m³]."""
         if not self.wet:
-            return {"film": 0.0, "bridge": 0.0, "total": 0.0}
+            return {"film": 0.0, "bridge": 0.0, "wall": 0.0, "total": 0.0}
         film = float(self.liquid.film.sum())
         bridge = float(self.NL.bridge[:self.NL.start[-1]].sum() + self.liquid.wall_bridge.sum())
-        return {"film": film, "bridge": bridge, "total": film + bridge}
+        wall = float(self.liquid.wall_store.sum())
+        return {"film": film, "bridge": bridge, "wall": wall, "total": film + bridge + wall}
 
     def _pair_rows(self, selected):
         n_pairs = self.NL.start[-1]
