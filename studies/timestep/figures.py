@@ -50,6 +50,7 @@ OBSERVABLES = {
     "liquid_drift": ("liquid balance |dV|/V", "1", 1.0, "migration"),
 }
 PROFILES = ("R_c_z", "W_z")
+CHECKS = ("liquid_drift",)      # a bound to hold at every dt, not an observable with seed noise: its largest value
 
 
 def condition(ds):
@@ -165,9 +166,9 @@ def budget(runs):
                     se = float(np.std(vals, ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else math.nan
                     rse = float(np.std(rvals, ddof=1) / math.sqrt(len(rvals))) if len(rvals) > 1 else math.nan
                     diff = float(np.mean(vals) - np.mean(rvals))
-                    row.update(mean=float(np.mean(vals)), se=se,
-                               z=diff / math.hypot(se, rse) if spc != REFERENCE and se > 0 and rse > 0 else math.nan,
-                               diff=diff)
+                    row.update(mean=float(np.mean(vals)), se=se, diff=diff, max=float(np.max(vals)),
+                               z=diff / math.hypot(se, rse) if spc != REFERENCE and se > 0 and rse > 0
+                               and name not in CHECKS else math.nan)
                 table[(cond, spc, name)] = row
     return table
 
@@ -190,7 +191,9 @@ def tables(table):
             ref = table.get((cond, REFERENCE, name))
             if ref is None:
                 continue
-            if name in PROFILES:
+            if name in CHECKS:
+                head = f"largest {fmt(ref['max'], scale, 2)} ({ref['n']})"
+            elif name in PROFILES:
                 head = f"SE {fmt(ref['se'], scale)} ({ref['n']})"
             else:
                 head = f"{fmt(ref['mean'], scale)} ± {fmt(ref['se'], scale, 2)} ({ref['n']})"
@@ -199,6 +202,9 @@ def tables(table):
                 if k == REFERENCE:
                     continue
                 row = table[(cond, k, name)]
+                if name in CHECKS:
+                    cells.append(f"largest {fmt(row['max'], scale, 2)} (n={row['n']})")
+                    continue
                 delta = row["mean"] if name in PROFILES else row["diff"]
                 cells.append(f"{fmt(delta, scale, 2)} ({fmt(row['z'], 1.0, 2)}, n={row['n']})")
             lines.append(f"| {label} | {unit} | {head} | " + " | ".join(cells) + " |")
@@ -241,7 +247,7 @@ def figure(table, path):
                    if (cond, k, name) in table and np.isfinite(table[(cond, k, name)]["z"])]
             if pts:
                 x, y = zip(*pts)
-                ax.plot(x, y, "o-", ms=3, lw=0.8, label=label)
+                ax.plot(x, y, "o-", ms=3, lw=0.8, label=label) if name not in CHECKS else None
         for k in resolutions:
             if (cond, k, "surface_R_c") in table:
                 ax.annotate(f"t_c/{k:g}", (table[(cond, k, "surface_R_c")]["cost_s"], 0.02), fontsize=7,
