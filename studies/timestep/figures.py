@@ -3,12 +3,13 @@
     python studies/timestep/figures.py [OUT]      # OUT: the study's run folder (default studies/runs/timestep)
 
 For every condition (dry, fixed 20 nl, migration at the water content of the same seed's fixed run) and
-resolution (dt = t_c/k) it takes the observables of each seed's run (``observables``), their mean and
-seed-to-seed standard error (the noise floor: the standard error at the reference k = 50), and each
-resolution's difference from the reference in units of the standard error of that difference,
-z = (mean_k − mean_50) / sqrt(SE_k² + SE_50²). Writes studies/timestep/figures/budget.md (the tables),
-budget.json (the numbers) and docs/figures/timestep-budget.png (|z| against cost). Runs still missing are
-left out (the tables say how many seeds each entry has).
+resolution (dt = t_c/k) it takes the observables of each seed's run (``observables``) and
+(``statistics``): the seed-to-seed scatter s pooled over the resolutions, the noise floor s/sqrt(n) of the
+reference k = 50, each resolution's difference from the reference and its z = Δ / (s sqrt(1/n_k + 1/n_50)),
+and the trend: the slope of the observable against dt/t_c with one offset per seed, and the shift from
+t_c/50 it predicts at each k. Writes studies/timestep/figures/budget.md (the tables), budget.json (the
+numbers) and docs/figures/timestep-budget.png. Runs still missing are left out (the tables count the
+seeds).
 """
 import json
 import math
@@ -27,6 +28,7 @@ DEFAULT_OUT = os.path.join(ROOT, "studies", "runs", "timestep")
 FIG = os.path.join(HERE, "figures")
 DOC_FIG = os.path.join(ROOT, "docs", "figures", "timestep-budget.png")
 REFERENCE = 50.0
+RESOLUTIONS = (50.0, 30.0, 20.0, 15.0, 10.0)   # the study's dt = t_c/k, reference first
 WALL_BINS = 2            # bins next to the cylinders and the bottom left out of the "away from the walls" zones
 CONDITIONS = ("dry", "fixed 20 nl", "migration 20 nl")
 
@@ -131,135 +133,194 @@ def load(root):
     return runs
 
 
-def rms_profile(profiles):
-    """The seed mean of per-height profiles, and their per-height standard error."""
-    a = np.array(profiles)
-    return np.nanmean(a, axis=0), np.nanstd(a, axis=0, ddof=1) / np.sqrt(np.sum(np.isfinite(a), axis=0))
+def statistics(data):
+    """``data``: resolution k → {seed: value}. The seed-to-seed scatter pooled over the resolutions (each
+    resolution's own mean removed: a dt effect moves the mean, not the scatter), the noise floor (its
+    standard error for the reference's seeds), every resolution's difference from the reference and its z,
+    and the trend: the slope b of value against dt/t_c = 1/k with a free offset per seed (the runs of one
+    seed start from one filling), its t-value, and the shift b (1/k − 1/50) it predicts at each k."""
+    data = {k: {s: v for s, v in d.items() if np.isfinite(v)} for k, d in data.items()}
+    data = {k: d for k, d in data.items() if d}
+    if REFERENCE not in data or len(data[REFERENCE]) < 2:
+        return None
+    means = {k: float(np.mean(list(d.values()))) for k, d in data.items()}
+    dof = sum(len(d) - 1 for d in data.values())
+    sd = math.sqrt(sum((v - means[k]) ** 2 for k, d in data.items() for v in d.values()) / dof) if dof else math.nan
+    n_ref = len(data[REFERENCE])
+    out = {"reference": means[REFERENCE], "sd": sd, "floor": sd / math.sqrt(n_ref), "n": {k: len(d) for k, d in data.items()},
+           "diff": {}, "z": {}, "shift": {}}
+    for k, d in data.items():
+        out["diff"][k] = means[k] - means[REFERENCE]
+        out["z"][k] = out["diff"][k] / (sd * math.sqrt(1 / len(d) + 1 / n_ref)) if k != REFERENCE and sd > 0 else math.nan
+    seeds = sorted({s for d in data.values() for s in d})
+    xs, ys = [], []
+    for seed in seeds:
+        pts = [(1.0 / k, d[seed]) for k, d in data.items() if seed in d]
+        if len(pts) > 1:
+            x, y = np.array(pts).T
+            xs.append(x - x.mean())
+            ys.append(y - y.mean())
+    b = se_b = math.nan
+    if xs:
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        resid_dof = len(x) - len(xs) - 1
+        if np.sum(x ** 2) > 0 and resid_dof > 0:
+            b = float(np.sum(x * y) / np.sum(x ** 2))
+            se_b = math.sqrt(float(np.sum((y - b * x) ** 2)) / resid_dof / float(np.sum(x ** 2)))
+    out.update(slope=b, slope_se=se_b, t=b / se_b if se_b > 0 else math.nan)
+    out["shift_se"] = {}
+    for k in RESOLUTIONS:
+        out["shift"][k] = b * (1.0 / k - 1.0 / REFERENCE)
+        out["shift_se"][k] = se_b * abs(1.0 / k - 1.0 / REFERENCE)
+    return out
+
+
+def summarise_heights(per_height):
+    """One row for a profile observable from its per-height statistics: root mean squares over the heights
+    fitted in every run (floor, differences, z, trend shifts, t)."""
+    rows = [st for st in per_height if st is not None and np.isfinite(st["sd"])]
+    if not rows:
+        return None
+    rms = lambda values: float(np.sqrt(np.nanmean(np.square(values))))  # noqa: E731
+    ks = rows[0]["n"].keys()
+    return {"reference": math.nan, "floor": rms([r["floor"] for r in rows]), "n": rows[0]["n"],
+            "diff": {k: rms([r["diff"][k] for r in rows]) for k in ks},
+            "z": {k: rms([r["z"][k] for r in rows]) for k in ks},
+            "shift": {k: rms([r["shift"][k] for r in rows]) for k in RESOLUTIONS},
+            "shift_se": {k: rms([r["shift_se"][k] for r in rows]) for k in RESOLUTIONS},
+            "t": rms([r["t"] for r in rows]), "heights": len(rows)}
+
+
+def applies(name, cond):
+    rule = OBSERVABLES[name][3]
+    return not (rule == "wet" and cond == "dry" or rule == "migration" and not cond.startswith("migration"))
 
 
 def budget(runs):
-    """Per (condition, resolution, observable): n, mean, SE; and z against the reference. The profiles
-    R_c(z), W(z): z is the RMS over heights of the per-height z (heights fitted in every run)."""
+    """(condition, observable) → statistics of that observable over resolutions and seeds."""
     table = {}
     for cond in CONDITIONS:
-        resolutions = sorted({k[1] for k in runs if k[0] == cond}, reverse=True)
-        for spc in resolutions:
-            seeds = [runs[k] for k in runs if k[0] == cond and k[1] == spc]
-            ref = [runs[k] for k in runs if k[0] == cond and k[1] == REFERENCE]
-            for name, (_, _, _, applies) in OBSERVABLES.items():
-                if applies == "wet" and cond == "dry" or applies == "migration" and not cond.startswith("migration"):
-                    continue
-                row = {"n": len(seeds), "cost_s": float(np.mean([s["cost_s"] for s in seeds]))}
-                if name in PROFILES:
-                    mean, se = rms_profile([s[name + "_profile"] for s in seeds])
-                    rmean, rse = rms_profile([s[name + "_profile"] for s in ref])
-                    with np.errstate(invalid="ignore", divide="ignore"):
-                        zs = (mean - rmean) / np.hypot(se, rse)
-                    ok = np.isfinite(zs)
-                    row.update(mean=float(np.sqrt(np.mean((mean - rmean)[ok] ** 2))) if ok.any() else math.nan,
-                               se=float(np.sqrt(np.mean(rse[ok] ** 2))) if ok.any() else math.nan,
-                               z=float(np.sqrt(np.mean(zs[ok] ** 2))) if ok.any() and len(seeds) > 1 else math.nan,
-                               profile=mean.tolist(), profile_se=se.tolist())
-                else:
-                    vals = np.array([s.get(name, math.nan) for s in seeds], float)
-                    rvals = np.array([s.get(name, math.nan) for s in ref], float)
-                    se = float(np.std(vals, ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else math.nan
-                    rse = float(np.std(rvals, ddof=1) / math.sqrt(len(rvals))) if len(rvals) > 1 else math.nan
-                    diff = float(np.mean(vals) - np.mean(rvals))
-                    row.update(mean=float(np.mean(vals)), se=se, diff=diff, max=float(np.max(vals)),
-                               z=diff / math.hypot(se, rse) if spc != REFERENCE and se > 0 and rse > 0
-                               and name not in CHECKS else math.nan)
-                table[(cond, spc, name)] = row
+        keys = [key for key in runs if key[0] == cond]
+        if not keys:
+            continue
+        for name in OBSERVABLES:
+            if not applies(name, cond):
+                continue
+            if name in PROFILES:
+                nz = len(runs[keys[0]][name + "_profile"])
+                st = summarise_heights([statistics(_by_k(runs, keys, lambda o, h=h: o[name + "_profile"][h]))
+                                        for h in range(nz)])
+            elif name in CHECKS:
+                values = {k: max(runs[key][name] for key in keys if key[1] == k) for k in {key[1] for key in keys}}
+                st = {"largest": values}
+            else:
+                st = statistics(_by_k(runs, keys, lambda o: o.get(name, math.nan)))
+            if st is not None:
+                table[(cond, name)] = st
     return table
+
+
+def _by_k(runs, keys, get):
+    data = {}
+    for key in keys:
+        data.setdefault(key[1], {})[key[2]] = float(get(runs[key]))
+    return data
 
 
 def fmt(value, scale, digits=3):
     return "–" if value is None or not np.isfinite(value) else f"{value * scale:.{digits}g}"
 
 
-def tables(table):
+def tables(table, runs):
     lines = []
     for cond in CONDITIONS:
-        resolutions = sorted({k[1] for k in table if k[0] == cond}, reverse=True)
-        if not resolutions:
+        resolutions = sorted({k[1] for k in runs if k[0] == cond}, reverse=True)
+        others = [k for k in resolutions if k != REFERENCE]
+        if REFERENCE not in resolutions:
             continue
         lines += [f"### {cond}", "",
-                  "| observable | unit | t_c/50: mean ± SE (seeds) | " + " | ".join(
-                      f"t_c/{k:g}: Δ (z)" for k in resolutions if k != REFERENCE) + " |",
-                  "|---|---|---|" + "---|" * (len(resolutions) - 1)]
+                  "| observable | unit | t_c/50: mean ± noise floor | " + " | ".join(
+                      f"t_c/{k:g}: Δ (z)" for k in others) + " | trend: shift at t_c/10 ± SE (t of the slope) |",
+                  "|---|---|---|" + "---|" * len(others) + "---|"]
         for name, (label, unit, scale, _) in OBSERVABLES.items():
-            ref = table.get((cond, REFERENCE, name))
-            if ref is None:
+            st = table.get((cond, name))
+            if st is None:
                 continue
             if name in CHECKS:
-                head = f"largest {fmt(ref['max'], scale, 2)} ({ref['n']})"
-            elif name in PROFILES:
-                head = f"SE {fmt(ref['se'], scale)} ({ref['n']})"
-            else:
-                head = f"{fmt(ref['mean'], scale)} ± {fmt(ref['se'], scale, 2)} ({ref['n']})"
-            cells = []
-            for k in resolutions:
-                if k == REFERENCE:
-                    continue
-                row = table[(cond, k, name)]
-                if name in CHECKS:
-                    cells.append(f"largest {fmt(row['max'], scale, 2)} (n={row['n']})")
-                    continue
-                delta = row["mean"] if name in PROFILES else row["diff"]
-                cells.append(f"{fmt(delta, scale, 2)} ({fmt(row['z'], 1.0, 2)}, n={row['n']})")
-            lines.append(f"| {label} | {unit} | {head} | " + " | ".join(cells) + " |")
-        cost = " | ".join(f"t_c/{k:g}: {table[(cond, k, 'surface_R_c')]['cost_s']:.0f} s" for k in resolutions)
-        lines += ["", f"Mean wall time per run (3 s of shear, one thread): {cost}", ""]
+                cells = [f"largest {fmt(st['largest'].get(k), scale, 2)}" for k in others]
+                lines.append(f"| {label} | {unit} | largest {fmt(st['largest'][REFERENCE], scale, 2)} | "
+                             + " | ".join(cells) + " | – |")
+                continue
+            head = (f"RMS floor {fmt(st['floor'], scale, 2)} ({st['heights']} heights)" if name in PROFILES
+                    else f"{fmt(st['reference'], scale)} ± {fmt(st['floor'], scale, 2)}")
+            cells = [f"{fmt(st['diff'].get(k, math.nan), scale, 2)} ({fmt(st['z'].get(k, math.nan), 1.0, 2)})"
+                     for k in others]
+            lines.append(f"| {label} | {unit} | {head} | " + " | ".join(cells)
+                         + f" | {fmt(st['shift'][10.0], scale, 2)} ± {fmt(st['shift_se'][10.0], scale, 2)} "
+                         f"({fmt(st['t'], 1.0, 2)}) |")
+        seeds = " | ".join(f"t_c/{k:g}: {sum(1 for r in runs if r[0] == cond and r[1] == k)}" for k in resolutions)
+        cost = " | ".join(f"t_c/{k:g}: {np.mean([o['cost_s'] for r, o in runs.items() if r[0] == cond and r[1] == k]):.0f} s"
+                          for k in resolutions)
+        lines += ["", f"Seeds: {seeds}. Mean wall time per run (3 s of shear, one thread): {cost}", ""]
     return "\n".join(lines)
 
 
 def verdict(table):
-    """Per resolution: the largest |z| over all conditions and observables, how many exceed 1 and 2, and
-    χ² = Σ z² against its expectation (the number of z) under no dt effect."""
+    """Per resolution: the z of every scalar observable (largest |z|, how many beyond 2, χ² = Σ z² and its
+    p-value under no dt effect) and the trend's predicted shift in units of the noise floor (the largest,
+    and which observable)."""
+    from scipy.stats import chi2
     out = {}
-    for spc in sorted({k[1] for k in table if k[1] != REFERENCE}, reverse=True):
-        zs = np.array([row["z"] for (c, k, n), row in table.items() if k == spc and n not in PROFILES
-                       and np.isfinite(row["z"])])
-        prof = np.array([row["z"] for (c, k, n), row in table.items() if k == spc and n in PROFILES
-                         and np.isfinite(row["z"])])
-        if not len(zs):
-            continue
-        out[spc] = {"n": len(zs), "max_abs_z": float(np.max(np.abs(zs))), "over_1": int(np.sum(np.abs(zs) > 1)),
-                    "over_2": int(np.sum(np.abs(zs) > 2)), "chi2": float(np.sum(zs ** 2)),
-                    "profiles_rms_z": prof.tolist()}
-        try:
-            from scipy.stats import chi2
-            out[spc]["p_value"] = float(chi2.sf(out[spc]["chi2"], len(zs)))
-        except ImportError:
-            pass
+    for k in RESOLUTIONS[1:]:
+        zs, shifts = [], []
+        for (cond, name), st in table.items():
+            if name in CHECKS:
+                continue
+            if name not in PROFILES and np.isfinite(st["z"].get(k, math.nan)):
+                zs.append(st["z"][k])
+            if st["floor"] > 0 and np.isfinite(st["shift"][k]):
+                shifts.append((abs(st["shift"][k]) / st["floor"], f"{cond}: {OBSERVABLES[name][0]}"))
+        zs = np.array(zs)
+        worst = max(shifts) if shifts else (math.nan, "")
+        out[k] = {"n": len(zs), "max_abs_z": float(np.max(np.abs(zs))) if len(zs) else math.nan,
+                  "over_2": int(np.sum(np.abs(zs) > 2)), "chi2": float(np.sum(zs ** 2)),
+                  "p_value": float(chi2.sf(np.sum(zs ** 2), len(zs))) if len(zs) else math.nan,
+                  "largest_shift_in_floors": worst[0], "largest_shift_of": worst[1],
+                  "shifts_over_1_floor": int(sum(1 for v, _ in shifts if v > 1))}
     return out
 
 
 def figure(table, path):
+    """Per condition: each observable's trend shift |b (1/k − 1/50)| in units of its noise floor against
+    the resolution, and its measured |z|."""
     import matplotlib
+    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, len(CONDITIONS), figsize=(12, 3.8), sharey=True)
+    fig, axes = plt.subplots(1, len(CONDITIONS), figsize=(12, 4.6), sharey=True)
+    colours = plt.get_cmap("tab20")(np.linspace(0, 1, len(OBSERVABLES)))
     for ax, cond in zip(axes, CONDITIONS):
-        resolutions = sorted({k[1] for k in table if k[0] == cond and k[1] != REFERENCE}, reverse=True)
+        ax.set_prop_cycle(color=colours)
         for name, (label, _, _, _) in OBSERVABLES.items():
-            pts = [(table[(cond, k, name)]["cost_s"], abs(table[(cond, k, name)]["z"])) for k in resolutions
-                   if (cond, k, name) in table and np.isfinite(table[(cond, k, name)]["z"])]
-            if pts:
-                x, y = zip(*pts)
-                ax.plot(x, y, "o-", ms=3, lw=0.8, label=label) if name not in CHECKS else None
-        for k in resolutions:
-            if (cond, k, "surface_R_c") in table:
-                ax.annotate(f"t_c/{k:g}", (table[(cond, k, "surface_R_c")]["cost_s"], 0.02), fontsize=7,
-                            rotation=90, va="bottom")
+            st = table.get((cond, name))
+            if st is None or name in CHECKS or not st["floor"] > 0:
+                continue
+            ks = RESOLUTIONS[1:]
+            line, = ax.plot(ks, [abs(st["shift"][k]) / st["floor"] for k in ks], "-", lw=0.9, label=label)
+            measured = [k for k in ks if np.isfinite(st["z"].get(k, math.nan))]
+            ax.plot(measured, [abs(st["z"][k]) for k in measured], "o", ms=3, color=line.get_color())
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        ax.axhline(2.0, color="k", lw=0.8, ls=":")
-        ax.set_xlabel("wall time per run [s] (3 s of shear, one thread)")
+        ax.set_xscale("log")
+        ax.set_xticks([10, 15, 20, 30, 50])
+        ax.set_xticklabels(["t_c/10", "t_c/15", "t_c/20", "t_c/30", "t_c/50"])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("time step")
         ax.set_title(cond, fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("|difference from t_c/50| / its standard error")
-    axes[-1].legend(fontsize=6, loc="upper right")
-    fig.tight_layout()
+    axes[0].set_ylabel("lines: trend shift from t_c/50 / noise floor\npoints: |measured difference| / its SE")
+    handles, labels = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=6, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
@@ -269,15 +330,19 @@ def main(root=DEFAULT_OUT):
     runs = load(root)
     table = budget(runs)
     verdicts = verdict(table)
-    text = tables(table) + "\n### Verdict per resolution\n\n| dt | z values | max abs z | abs z > 1 | abs z > 2 | χ² | p |\n" \
-        "|---|---|---|---|---|---|---|\n" + "\n".join(
-            f"| t_c/{k:g} | {v['n']} | {v['max_abs_z']:.2f} | {v['over_1']} | {v['over_2']} | {v['chi2']:.1f} | "
-            f"{v.get('p_value', math.nan):.2g} |" for k, v in verdicts.items()) + "\n"
+    text = tables(table, runs) + "\n### Verdict per resolution\n\n| dt | z values | largest abs z | abs z > 2 | χ² | p | " \
+        "largest trend shift / floor | of | shifts > 1 floor |\n|---|---|---|---|---|---|---|---|---|\n" + "\n".join(
+            f"| t_c/{k:g} | {v['n']} | {v['max_abs_z']:.2f} | {v['over_2']} | {v['chi2']:.1f} | {v['p_value']:.2g} | "
+            f"{v['largest_shift_in_floors']:.2f} | {v['largest_shift_of']} | {v['shifts_over_1_floor']} |"
+            for k, v in verdicts.items()) + "\n"
     with open(os.path.join(FIG, "budget.md"), "w") as fh:
         fh.write(text)
     with open(os.path.join(FIG, "budget.json"), "w") as fh:
-        json.dump({"rows": [dict(condition=c, steps_per_contact=k, observable=n, **row)
-                            for (c, k, n), row in table.items()], "verdict": verdicts}, fh, indent=1)
+        json.dump({"rows": [dict(condition=c, observable=n, **{key: ({str(k): v for k, v in val.items()}
+                                                                     if isinstance(val, dict) else val)
+                                                                for key, val in st.items()})
+                            for (c, n), st in table.items()],
+                   "verdict": {str(k): v for k, v in verdicts.items()}}, fh, indent=1)
     figure(table, DOC_FIG)
     print(text)
 
