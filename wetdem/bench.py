@@ -48,7 +48,7 @@ def bench_scene(n, start=None, liquid="none"):
     width = 0.66 * n ** (1 / 3) * DIAMETER * 1.6
     height_loose = n * (math.pi / 6 * DIAMETER ** 3) / 0.30 / width ** 2
     scene = {
-        "simulation": {"progress": False, "threads": 1, "sort_interval": 10},
+        "simulation": {"progress": False, "threads": 1, "sort_interval": 10, "steps_per_contact": 50.0},
         "material": dict(SEED_MATERIAL),
         "geometry": {"kind": "box", "lower": [0.0, 0.0, 0.0], "upper": [width, width, 1.3 * height_loose + 0.01],
                      "periodic": [True, True, False]},

@@ -1,13 +1,14 @@
 """Time to science: wall time per simulated second of shear of the split-bottom cells at two time steps and
 on 1 and 2 threads, and the projected wall time of the seed's 50 s run.
 
-    python studies/split-bottom/time_to_science.py [--spc 50,10] [--threads 1,2] [--settle 0.05]
+    python studies/split-bottom/time_to_science.py [--spc 50,30] [--threads 1,2] [--settle 0.4]
 
 For each cell — the mini cell (models/split-bottom-mini.toml), a half-size quarter cell (the full quarter
 cell with every length scaled by 2^(-1/3) and half the grains) and the full-size quarter cell
-(models/split-bottom.toml) — it fills the cell, lets it settle for ``--settle`` s (walls at rest; a
-shortened settling: the cost of a step depends on the number of particles and contacts, not on how still
-they are) and then times the sheared cell from that state at each dt = t_c/k, alternating the resolutions
+(models/split-bottom.toml) — it fills the cell, lets it settle for at most ``--settle`` s (walls at rest;
+the poured grains are then at rest on the bottom: a step of grains still falling costs more, since the
+neighbour list is rebuilt more often) and then times the sheared cell from that state at each dt = t_c/k,
+alternating the resolutions
 (A B A B, medians of ``--repeats``). Rows go to studies/split-bottom/time-to-science.jsonl with the
 machine's load; the table is printed. The whole 360° cell (about 145 000 grains) is projected from the
 full-size quarter cell's rate per particle-step.
@@ -56,9 +57,9 @@ def settled(model, over, settle):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spc", default="50,10", help="steps per contact time, comma-separated")
+    ap.add_argument("--spc", default="50,30", help="steps per contact time, comma-separated")
     ap.add_argument("--threads", default="1,2")
-    ap.add_argument("--settle", type=float, default=0.05, help="s of settling before the timing")
+    ap.add_argument("--settle", type=float, default=0.4, help="s of settling before the timing")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cells", default=",".join(CELLS))
