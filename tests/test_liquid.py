@@ -97,6 +97,32 @@ def test_many_contacts_in_one_step_equal_split():
     assert sim.particles.film_volumes.min() >= vmin * (1 - 1e-12)
 
 
+def test_equal_shares_never_leave_a_negative_film(tmp_path):
+    """Six bridges formed at once share a film of 1.4302060167127722e-11 m³ equally (V_min = 0): six
+    subtractions of a sixth leave −2.4e-27 by round-off unless the last share is held to what is left. The
+    film must end at zero or above, and the state must save and load again (a negative film is refused)."""
+    from wetdem.io.state_file import save_state
+    directions = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], float)
+    pos = np.vstack([[0, 0, 0], directions * (2 * R + 2e-5)])
+    vel = np.vstack([[0, 0, 0], -directions * 0.05])
+    vc = 1.4302060167127722e-11
+    scene = placed_scene(pos, [R] * 7, vel, material={"friction": 0.0},
+                         liquid={"mode": "migration", "film_volume": 0.0, "max_bridge_volume": 4e-11})
+    sim = wetdem.Simulation(scene)
+    sim.particles.film_volumes = np.array([vc] + [0.0] * 6)
+    for _ in range(100):
+        sim.advance(1)
+        if sim.n_bridges():
+            break
+    assert sim.n_bridges() == 6
+    assert sim.particles.film_volumes.min() >= 0.0
+    assert sim.liquid_balance()["total"] == pytest.approx(vc, rel=1e-14)
+    path = str(tmp_path / "state.npz")
+    save_state(path, sim)
+    again = wetdem.Simulation(dict(scene, particles={"start": path}))
+    assert again.liquid_balance()["total"] == sim.liquid_balance()["total"]
+
+
 def shaken_wet_scene(dialect="wetdem", n=250, rules=None, threads=1):
     scene = random_box_scene(n=n, periodic=(True, True, False), phi=0.25, gravity=(0, 0, 0), threads=threads)
     liquid = dict({"mode": "migration", "dialect": dialect, "water_content": 0.02, "max_bridge_volume": 4e-11},

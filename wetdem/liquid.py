@@ -489,6 +489,8 @@ def _formations(radius, nl, liquid, pairs, n_flagged):
             scale = vmax / total
             oi *= scale
             oj *= scale
+        oi = min(oi, film[i])        # the last of a batch of equal shares may exceed the film's rest by round-off
+        oj = min(oj, film[j])
         if oi + oj <= 0.0:
             continue
         liquid.tally[0] += 1
