@@ -109,14 +109,19 @@ RUPTURE_SPEEDS = (0.002, 0.02, 0.2)   # m/s: the band's γ̇ d, ten times it, an
 RUPTURE_VOLUME = 2e-11                # m³, the fixed bridges of the studies
 
 
+def pair_dt(per_contact):
+    """dt = t_c/k of two seed spheres [s]."""
+    mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
+    return contact_time(SEED["stiffness_normal"], SEED["damping_normal"], mass / 2) / per_contact
+
+
 def rupture_gap(per_contact, speed, phase):
     """The gap [m] at which a fixed 20 nl bridge between two seed spheres is found ruptured, the pair
     pulled apart at ``speed`` (both kinematic: no force moves them), the rupture gap s_c lying at ``phase``
     (0..1) of a step's travel; and s_c. Steps to just before s_c, then one at a time."""
     from wetdem.capillary import rupture_distance
     sc = float(rupture_distance(RUPTURE_VOLUME, 20.0, R, R))
-    mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
-    dt = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], mass / 2) / per_contact
+    dt = pair_dt(per_contact)
     n_before = max(0, int(sc / (speed * dt)) - 3)
     start = sc - (n_before + 3 + phase) * speed * dt      # s_c is crossed at that phase of the 4th step
     scene = {"simulation": {"progress": False, "gravity": [0.0, 0.0, 0.0], "steps_per_contact": per_contact,
@@ -146,8 +151,7 @@ def rupture_vs_dt():
             gaps = [rupture_gap(per_contact, speed, phase) for phase in np.linspace(0.0, 1.0, 8, endpoint=False)]
             sc = gaps[0][1]
             over = np.array([g - sc for g, _ in gaps])
-            mass = SEED["density"] * 4 / 3 * math.pi * R ** 3
-            dt = contact_time(SEED["stiffness_normal"], SEED["damping_normal"], mass / 2) / per_contact
+            dt = pair_dt(per_contact)
             record(dict(study="rupture", steps_per_contact=per_contact, speed=speed, dt=dt, s_c=sc,
                         overshoot_max=float(over.max()), overshoot_min=float(over.min()),
                         overshoot_max_rel=float(over.max() / sc), step_travel=speed * dt))

@@ -194,8 +194,8 @@ def settle_name(seed):
 def plan(study):
     """The runs of a study, in submission order (per resolution of sweep.steps_per_contact and per seed:
     fixed runs, then migration runs; then the explicit runs of every seed): dicts with name, mode
-    (fixed/migration; None: from the scene), dialect, bridge_volume (the study coordinate; None: from the scene), steps_per_contact (None: the
-    scene's), seed (None: the scene's, one shared settling), overrides, and for migration runs ``match``
+    (fixed/migration; None: from the scene), dialect, bridge_volume (the study coordinate; None: from the
+    scene), steps_per_contact (None: the scene's), seed (None: the scene's, one shared settling), overrides, and for migration runs ``match``
     (the name of the fixed run whose water content they take: the same seed's, at the first resolution
     of sweep.steps_per_contact) and ``max_bridge_volume``."""
     runs = []
