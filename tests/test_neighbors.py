@@ -61,7 +61,8 @@ def test_history_survives_rebuilds_and_resorting():
     base = scene_without_none(random_box_scene(n=200, phi=0.25, seed=5, gravity=(0.0, 0.0, -300.0)))
     runs = []
     for skin, interval in ((5e-3, 0), (2e-5, 1)):
-        scene = dict(base, simulation=dict(base["simulation"], skin=skin, sort_interval=interval))
+        scene = dict(base, simulation=dict(base["simulation"], skin=skin, sort_interval=interval,
+                                            steps_per_contact=50))     # round-off grows with dt: 1e-12 at t_c/50
         sim = wetdem.Simulation(scene)
         sim.particles.velocities = np.random.default_rng(2).normal(0, 0.1, (200, 3))
         sim.advance(3000)

@@ -13,7 +13,8 @@ R_I, R_O, R_S = 0.02, 0.08, 0.05
 def cell(sector_deg, particles, liquid=None, rpm=0.0, walls="smooth", gravity=(0.0, 0.0, -9.81), friction=0.5,
          height=0.05):
     scene = {
-        "simulation": {"progress": False, "threads": 1, "gravity": list(gravity), "sort_interval": 3},
+        "simulation": {"progress": False, "threads": 1, "gravity": list(gravity), "sort_interval": 3,
+                       "steps_per_contact": 50},   # the step counts below are written for t_c/50
         "material": {"friction": friction},
         "geometry": {"kind": "split-bottom", "inner_radius": R_I, "outer_radius": R_O, "split_radius": R_S,
                      "height": height, "sector_deg": sector_deg, "rotation_rpm": rpm, "walls": walls},

@@ -80,7 +80,9 @@ def test_mini_cell_develops_a_surface_shear_band():
     over each zone) plus the erf's measured misfit (the rms residual of the binned profile). One bin holds
     one or two grains, whose rattling alone gives ω/Ω = ±0.3 in a snapshot; a zone pools 30–200."""
     from wetdem.analysis import erf_profile, fit_erf
-    sim = wetdem.Simulation(wetdem.load_scene(MINI, {"simulation.progress": False}))
+    # at t_c/50, where the misfits below were measured (at t_c/30 seed 1's band is 10.6 mm wide and its outer
+    # flank r > R_c + 2W lies beyond the outer cylinder)
+    sim = wetdem.Simulation(wetdem.load_scene(MINI, {"simulation.progress": False, "simulation.steps_per_contact": 50}))
     sim.run(2.0)
     samples = []
     for _ in range(40):
@@ -104,6 +106,7 @@ def test_mini_cell_develops_a_surface_shear_band():
     # measured for seeds 1 and 2 on one thread: 0.032 and 0.024, against a noise of 0.025 per bin
     assert misfit < 0.1
     for zone in (lambda rho: rho < centre - 2 * width, lambda rho: rho > centre + 2 * width):
+        assert all(np.any(zone(rho)) for rho, _ in samples), "a flank of the band holds no grain"
         flow, flow_error = block_mean([ratio[zone(rho)].mean() for rho, ratio in samples], 8)
         model = np.mean([erf_profile(rho[zone(rho)], centre, width).mean() for rho, _ in samples])
         assert abs(flow - model) < 3 * flow_error + misfit, (flow, flow_error, model, misfit)
@@ -124,7 +127,14 @@ def test_settled_cell_restarts_at_another_liquid_setting(tmp_path):
                                                      "liquid.mode": "fixed", "liquid.bridge_volume": 2e-11,
                                                      "simulation.progress": False}))
     assert np.array_equal(wet.particles.carriers, dry.particles.carriers)
-    assert np.array_equal(wet.particles.positions, dry.particles.positions)
+    # the same places up to the sector's image: a grain that crossed a seam since the dry run's last wrap
+    # comes back wrapped into the sector (turned by 45°)
+    (xw, yw, zw), (xd, yd, zd) = wet.particles.positions.T, dry.particles.positions.T
+    assert np.array_equal(zw, zd)
+    np.testing.assert_allclose(np.hypot(xw, yw), np.hypot(xd, yd), rtol=1e-14)
+    alpha = np.radians(wet.scene["geometry"]["sector_deg"])
+    turned = np.remainder(np.arctan2(yw, xw) - np.arctan2(yd, xd) + 0.5 * alpha, alpha) - 0.5 * alpha
+    np.testing.assert_allclose(turned, 0.0, atol=1e-12)
     assert wet.n_contacts() == dry.n_contacts() > 0
     assert wet.n_bridges() == wet.n_contacts()
     assert wet.liquid_balance()["total"] == pytest.approx(2e-11 * wet.n_bridges(), rel=1e-12)

@@ -95,7 +95,8 @@ def test_dry_settling_is_no_false_alarm():
 def wet_pair(dialect="wetdem", damping=0.0):
     """Two seed spheres joined by a 20 nl bridge, flying apart at 2 × 0.02 m/s without gravity: the bridge
     stops them short of its rupture distance and pulls them back (kinetic energy from the well)."""
-    return {"simulation": {"progress": False, "threads": 1, "gravity": [0.0, 0.0, 0.0], "output_interval": 1e-3},
+    return {"simulation": {"progress": False, "threads": 1, "gravity": [0.0, 0.0, 0.0], "output_interval": 1e-3,
+                           "steps_per_contact": 50},      # the 1 % integration error below is at t_c/50
             "material": {"damping_normal": damping, "damping_tangential": 0.0, "friction": 0.0},
             "liquid": {"mode": "fixed", "bridge_volume": 2e-11, "dialect": dialect},
             "particles": {"positions": [[0.0, 0.0, 0.0], [2 * R - 2e-6, 0.0, 0.0]], "radii": [R, R],

@@ -310,7 +310,7 @@ def cluster_scene(liquid, threads=1, n=40, seed=7):
     table = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11}
     table.update(liquid)
     return placed_scene(pos, rng.uniform(0.95e-3, 1.05e-3, n), vel, rng.normal(0, 20.0, pos.shape), liquid=table,
-                        threads=threads)
+                        threads=threads, steps_per_contact=50)      # the step counts below are written for t_c/50
 
 
 def run_cluster(scene, steps=3000, threads=1):
