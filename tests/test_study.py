@@ -186,3 +186,44 @@ def test_study_seeds_end_to_end(cluster, tiny):
         steps = ds["n_steps"].sel(mode="fixed", dialect="wetdem", bridge_volume=0.0)
         assert np.all(np.abs(steps.sel(steps_per_contact=50).values - 2 * steps.sel(steps_per_contact=25).values) <= 1)
         assert ds["solid_fraction"].dims[:5] == ("mode", "dialect", "bridge_volume", "steps_per_contact", "seed")
+
+
+def test_stopped_run_continues_from_its_checkpoint_with_the_same_bits(tmp_path, monkeypatch):
+    """A run stopped after its first mid-run checkpoint (study.checkpoint_interval) continues from
+    OUT/<run>/partial.npz when the study runs again: its outputs are those of a run never stopped, bit for
+    bit, and the partial checkpoint is gone."""
+    from wetdem.study import tasks
+    path = tmp_path / "ck.toml"
+    path.write_text(TINY.replace('name = "tiny"', 'name = "ck"')
+                    .replace("duration = 0.1", "duration = 0.05\ncheckpoint_interval = 0.02"))
+    study = load_study(str(path))
+    run = next(r for r in plan(study) if r["name"] == "fixed-wetdem-20nl")
+    settled = tasks.settle_task(study)
+    assert settled["status"] == "complete"
+    straight, stopped_study = dict(study, out=str(tmp_path / "a")), dict(study, out=str(tmp_path / "b"))
+    assert tasks.run_task(straight, run, settled)["status"] == "complete"
+
+    original = tasks._Checkpoints.__call__
+
+    def stop_after_first(self, sim):
+        original(self, sim)
+        if os.path.isfile(self.path):
+            raise RuntimeError("stopped on purpose")
+    monkeypatch.setattr(tasks._Checkpoints, "__call__", stop_after_first)
+    stopped = tasks.run_task(stopped_study, run, settled)
+    assert stopped["status"] == "failed" and "stopped on purpose" in stopped["error"]
+    partial = tmp_path / "b" / run["name"] / tasks.PARTIAL
+    assert partial.is_file()
+    monkeypatch.undo()
+    resumed = tasks.run_task(stopped_study, run, settled)
+    assert resumed["status"] == "complete" and not partial.exists()
+    assert resumed["steps"] == round(0.05 / resumed["dt"])
+    a, b = (tmp_path / d / run["name"] for d in ("a", "b"))
+    with xr.open_dataset(a / "fields.nc") as fa, xr.open_dataset(b / "fields.nc") as fb:
+        for name in ("solid_fraction", "velocity", "liquid_volume", "contact_number_probability", "stress"):
+            assert np.array_equal(fa[name].values, fb[name].values, equal_nan=True), name
+    with xr.open_dataset(a / "series.nc") as sa, xr.open_dataset(b / "series.nc") as sb:
+        assert np.array_equal(sa["liquid_total"].values, sb["liquid_total"].values)
+        assert np.array_equal(sa["kinetic_energy"].values, sb["kinetic_energy"].values)
+    with np.load(a / "checkpoint.npz") as ca, np.load(b / "checkpoint.npz") as cb:
+        assert np.array_equal(ca["positions"], cb["positions"]) and np.array_equal(ca["film_volumes"], cb["film_volumes"])

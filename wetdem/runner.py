@@ -311,22 +311,6 @@ def stop_report(sim, out, checkpointer, resumed_time):
     return f"{likely_causes(sim)}; {where}"
 
 
-class _SkipFirst:
-    """A resumed run's observers: the call at its start is the checkpoint's moment, already recorded."""
-
-    def __init__(self, observer):
-        self.observer = observer
-        self.first = True
-        if getattr(observer, "interval_steps", 0):
-            self.interval_steps = observer.interval_steps
-
-    def __call__(self, sim):
-        if self.first:
-            self.first = False
-            return
-        self.observer(sim)
-
-
 def _checkpoint_steps(scene, sim, run_steps):
     value = scene["output"]["checkpoint_interval"]
     if value == "auto":
@@ -546,7 +530,8 @@ def _run_to_end(sim, scene, out, recorders, meta, quiet, resumed):
         checkpointer = Checkpointer(out, meta["checkpoint_steps"], end_step, recorders, meta, toml)
         observers.append(checkpointer)
     if resumed:
-        observers = [_SkipFirst(obs) for obs in observers]
+        from .io.checkpoint import SkipFirst
+        observers = [SkipFirst(obs) for obs in observers]
     resumed_time = sim.time if resumed else None
     complete = False
     try:

@@ -171,3 +171,19 @@ def restore_checkpoint(sim, ckpt):
         sim.settled_kinetic_energy = float(meta["settled_kinetic_energy"])
         sim.settled = meta.get("settle_reached")
         sim.settle_threshold = float(meta.get("settle_threshold", 0.0))
+
+
+class SkipFirst:
+    """A resumed run's observers: the call at its start is the checkpoint's moment, already recorded."""
+
+    def __init__(self, observer):
+        self.observer = observer
+        self.first = True
+        if getattr(observer, "interval_steps", 0):
+            self.interval_steps = observer.interval_steps
+
+    def __call__(self, sim):
+        if self.first:
+            self.first = False
+            return
+        self.observer(sim)

@@ -13,7 +13,8 @@ from ..scene import SCHEMA, keys_without_effect, load_scene, read_toml
 
 # ---- the study file -----------------------------------------------------------------------------------
 STUDY_KEYS = {
-    "study": {"name", "scene", "out", "duration", "workers", "window", "snapshot_interval", "seeds", "set"},
+    "study": {"name", "scene", "out", "duration", "workers", "window", "snapshot_interval", "seeds", "set",
+              "checkpoint_interval"},
     "settle": {"enabled", "set"},
     "sweep": {"bridge_volume", "dialect", "steps_per_contact", "set"},
     "migration": {"match", "dialect", "match_dialect", "max_bridge_volume_factor", "set"},
@@ -133,6 +134,7 @@ def load_study(path, out=None):
         "workers": int(_number(st.get("workers", 0), "study.workers", low=0)),
         "window": _number(st.get("window", 0.25), "study.window", positive=True),
         "snapshot_interval": _number(st.get("snapshot_interval", 0.01), "study.snapshot_interval", positive=True),
+        "checkpoint_interval": _number(st.get("checkpoint_interval", 1.0), "study.checkpoint_interval", low=0.0),
         "seeds": _seeds(st["seeds"], "study.seeds") if "seeds" in st else None,
         "set": _overrides(st.get("set"), "study.set"),
     }

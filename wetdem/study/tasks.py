@@ -13,7 +13,9 @@ import traceback
 
 from ..analysis import study_bridge_volume
 from ..fields import FieldRecorder
+from ..errors import SceneError
 from ..io.atomic import atomic_path, write_text
+from ..io.checkpoint import SkipFirst, load_checkpoint, load_recorders, save_checkpoint
 from ..io.fields_file import write_fields
 from ..io.series import SeriesRecorder
 from ..io.state_file import save_state
@@ -22,6 +24,9 @@ from ..simulation import Simulation
 from .dataset import study_dataset
 from .spec import THREAD_OVERRIDES, mode_overrides, settle_name
 from .windows import LiquidWindows
+
+
+PARTIAL = "partial.npz"     # a study run's checkpoint while it runs (removed once study.nc is written)
 
 
 def _key(*parts):
@@ -138,21 +143,70 @@ def run_task(study, run, settled=None, matched=None):
         return failure_result(name, exc)
 
 
+class _Checkpoints:
+    """Observer: the run's state with its recorders in OUT/<run>/partial.npz every ``interval_steps`` steps
+    of the shear (not at its start or end), so that a study stopped in the middle of a run continues it
+    from there with the same bits; ``meta`` carries the wall time spent so far."""
+
+    def __init__(self, path, interval_steps, start_step, end_step, recorders, meta, clock_start):
+        self.path, self.interval_steps = path, max(1, int(interval_steps))
+        self.start_step, self.end_step = start_step, end_step
+        self.recorders, self.meta, self.clock_start = recorders, meta, clock_start
+        self._last = start_step
+
+    def __call__(self, sim):
+        step = sim.step_count
+        if (step - self.start_step) % self.interval_steps or step == self._last or step >= self.end_step:
+            return
+        self._last = step
+        meta = dict(self.meta, wall_before=self.meta["wall_before"] + time.perf_counter() - self.clock_start)
+        save_checkpoint(self.path, sim, meta, self.recorders)
+
+
+def _partial_checkpoint(path, key):
+    """The checkpoint a stopped run of this key left in ``path`` (None when there is none, or it belongs to
+    other inputs, or cannot be read: the run then starts from the beginning)."""
+    if not os.path.isfile(path):
+        return None
+    try:
+        ckpt = load_checkpoint(path)
+    except SceneError:
+        return None
+    return ckpt if ckpt["meta"].get("study_key") == key else None
+
+
 def _simulate(study, run, scene, folder, key):
-    """Run the scene for the study's duration with the series and fields recorders and LiquidWindows;
-    write the outputs of ``wetdem run`` (scene.toml, series.nc, fields.nc, checkpoint.npz: the final
-    state, when output.checkpoint is on) and study.nc. Returns the result dict."""
+    """Run the scene for the study's duration with the series and fields recorders and LiquidWindows,
+    checkpointing to OUT/<run>/partial.npz every ``study.checkpoint_interval`` (and continuing from that
+    file when a stopped run left one); write the outputs of ``wetdem run`` (scene.toml, series.nc,
+    fields.nc, checkpoint.npz: the final state, when output.checkpoint is on) and study.nc. Returns the
+    result dict."""
     t0 = time.perf_counter()
-    sim = Simulation(scene, threads=1)
-    t_setup = time.perf_counter() - t0
     duration = study["duration"]
+    partial = os.path.join(folder, PARTIAL)
+    ckpt = _partial_checkpoint(partial, key)
+    sim = Simulation(scene, threads=1, restart=ckpt)
     free = sim.P.inv_mass > 0
     initial = study_bridge_volume(scene, sim.P.radius[free])
-    series = SeriesRecorder()
-    fields = FieldRecorder(sim, duration, bridge_volume=initial)
-    windows = LiquidWindows(sim, fields.grid, duration, study["window"], study["snapshot_interval"])
+    if ckpt is None:
+        fields = FieldRecorder(sim, duration, bridge_volume=initial)
+        recorders = {"series": SeriesRecorder(), "fields": fields,
+                     "windows": LiquidWindows(sim, fields.grid, duration, study["window"], study["snapshot_interval"])}
+        meta = {"study_key": key, "run_start_step": int(sim.step_count), "wall_before": 0.0}
+    else:
+        recorders = load_recorders(ckpt)
+        meta = {k: ckpt["meta"][k] for k in ("study_key", "run_start_step", "wall_before")}
+    series, fields, windows = recorders["series"], recorders["fields"], recorders["windows"]
+    t_setup = time.perf_counter() - t0
+    end_step = meta["run_start_step"] + round(duration / sim.dt)
+    observers = [series, fields, windows]
+    if ckpt is not None:
+        observers = [SkipFirst(obs) for obs in observers]
+    every = round(study["checkpoint_interval"] / sim.dt)
+    if every > 0:
+        observers.append(_Checkpoints(partial, every, meta["run_start_step"], end_step, recorders, meta, t0))
     t1 = time.perf_counter()
-    sim.run(duration, observers=[series, fields, windows], progress=False)
+    sim.run((end_step - sim.step_count) * sim.dt, observers=observers, progress=False)
     t_run = time.perf_counter() - t1
     toml = scene.to_toml()
     write_text(os.path.join(folder, "scene.toml"), toml)
@@ -166,7 +220,7 @@ def _simulate(study, run, scene, folder, key):
     coord = run.get("bridge_volume")
     if coord is None:
         coord = initial
-    cost = {"wall_s": time.perf_counter() - t0, "setup_s": t_setup, "run_s": t_run,
+    cost = {"wall_s": meta["wall_before"] + time.perf_counter() - t0, "setup_s": t_setup, "run_s": t_run,
             "n_particles": len(sim.P.radius), "n_free": int(free.sum()), "simulated_s": float(duration),
             "steps": round(duration / sim.dt), "dt": float(sim.dt)}
     sweep_coords = {}
@@ -177,6 +231,8 @@ def _simulate(study, run, scene, folder, key):
     study_ds, numbers = study_dataset(ds, windows, mode, dialect, float(coord), initial, cost, study["name"],
                                       run["name"], sweep_coords)
     write_fields(study_ds, os.path.join(folder, "study.nc"))
+    if os.path.isfile(partial):
+        os.remove(partial)
     return dict({"name": run["name"], "status": "complete", "key": key, "mode": mode, "dialect": dialect,
                  "bridge_volume": float(coord), "initial_liquid_per_particle": initial,
                  "liquid_mode": scene["liquid"]["mode"]}, **cost, **numbers)
