@@ -14,13 +14,12 @@ seeds).
 import json
 import math
 import os
-import re
 import sys
 
 import numpy as np
-import xarray as xr
 
-from wetdem.analysis import band_mask
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from observables import OBSERVABLES, load_runs  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -29,108 +28,15 @@ FIG = os.path.join(HERE, "figures")
 DOC_FIG = os.path.join(ROOT, "docs", "figures", "timestep-budget.png")
 REFERENCE = 50.0
 RESOLUTIONS = (50.0, 30.0, 20.0, 15.0, 10.0)   # the study's dt = t_c/k, reference first
-WALL_BINS = 2            # bins next to the cylinders and the bottom left out of the "away from the walls" zones
 CONDITIONS = ("dry", "fixed 20 nl", "migration 20 nl")
 
-# name → (label, unit, scale, conditions it applies to: None = all, "wet" = not dry)
-OBSERVABLES = {
-    "surface_R_c": ("surface R_c", "mm", 1e3, None),
-    "surface_W": ("surface W", "mm", 1e3, None),
-    "R_c_z": ("R_c(z), RMS over heights", "mm", 1e3, None),
-    "W_z": ("W(z), RMS over heights", "mm", 1e3, None),
-    "Z_band": ("<Z> band", "1", 1.0, None),
-    "Z_outside": ("<Z> outside", "1", 1.0, None),
-    "P3_band": ("P(Z<=3) band", "1", 1.0, None),
-    "P3_outside": ("P(Z<=3) outside", "1", 1.0, None),
-    "mu_band": ("mu_eff band", "1", 1.0, None),
-    "strain_rate_band": ("shear rate band", "1/s", 1.0, None),
-    "bridges_per_grain": ("bridges per grain", "1", 1.0, "wet"),
-    "water_band_interior": ("water band, away from walls", "%", 100.0, "wet"),
-    "water_outside_interior": ("water outside, away from walls", "%", 100.0, "wet"),
-    "ruptures_per_strain": ("ruptures per grain per unit strain", "1", 1.0, "wet"),
-    "liquid_moved_per_strain": ("liquid moved per grain per unit strain", "nl", 1e12, "wet"),
-    "liquid_drift": ("liquid balance |dV|/V", "1", 1.0, "migration"),
-}
 PROFILES = ("R_c_z", "W_z")
 CHECKS = ("liquid_drift",)      # a bound to hold at every dt, not an observable with seed noise: its largest value
 
 
-def condition(ds):
-    mode = str(ds["mode"].values)
-    if mode == "migration":
-        return "migration 20 nl"
-    return "dry" if float(ds["bridge_volume"]) == 0 else "fixed 20 nl"
-
-
-def interior(nr, nz):
-    keep = np.ones((nr, nz), bool)
-    keep[:WALL_BINS, :] = keep[-WALL_BINS:, :] = False
-    keep[:, :WALL_BINS] = False
-    return keep
-
-
-def zone_mean(field, weight, mask):
-    w = np.where(mask & np.isfinite(field), weight, 0.0)
-    return float(np.sum(np.nan_to_num(field) * w) / np.sum(w)) if np.sum(w) > 0 else math.nan
-
-
-def observables(folder):
-    """The observables of one run (its study.nc and series.nc): a dict name → value (R_c_z and W_z also
-    as the per-height arrays ``R_c_z_profile``, ``W_z_profile``), the condition and the resolution."""
-    ds = xr.open_dataset(os.path.join(folder, "study.nc")).load().squeeze()
-    ser = xr.open_dataset(os.path.join(folder, "series.nc"), decode_times=False).load()
-    r, z = ds["r"].values, ds["z"].values
-    centre, width = ds["band_centre"].values, ds["band_width"].values
-    band = band_mask(r, z, centre, width)
-    outside = ~band & np.isfinite(centre)[None, :]
-    weight = np.nan_to_num((ds["solid_fraction"] * ds["bin_volume"]).transpose("r", "z").values)
-    inner = interior(len(r), len(z))
-    p = ds["contact_number_probability"]
-    zc = ds["contact_number"].values
-    out = {"surface_R_c": float(ds["surface_band_centre"]), "surface_W": float(ds["surface_band_width"]),
-           "R_c_z_profile": centre, "W_z_profile": width}
-    for zone in ("band", "outside"):
-        prob = p.sel(zone=zone).values
-        out[f"Z_{zone}"] = float(np.sum(prob * zc))
-        out[f"P3_{zone}"] = float(np.sum(prob[zc <= 3]))
-    field = {name: ds[name].transpose("r", "z").values for name in ("friction_coefficient", "shear_rate")}
-    out["mu_band"] = zone_mean(field["friction_coefficient"], weight, band)
-    rate = zone_mean(field["shear_rate"], weight, band)
-    out["strain_rate_band"] = rate
-    start, end = (float(v) for v in re.match(r"([0-9.eE+-]+) s to ([0-9.eE+-]+) s", ds.attrs["averaging_window"]).groups())
-    t = ser["time"].values
-    last = (t >= start - 1e-9) & (t <= end + 1e-9)         # the series rows of the fields window
-    n_free = float(ds["n_free_particles"])
-    cond = condition(ds)
-    if cond != "dry":
-        wet = ds["wet_coordination_number"].transpose("r", "z").values
-        out["bridges_per_grain"] = zone_mean(wet, weight, np.ones_like(band))
-        liquid = np.nan_to_num(ds["liquid_volume"].transpose("r", "z").values)
-        solid = weight
-        for zone, mask in (("band", band), ("outside", outside)):
-            m = mask & inner
-            out[f"water_{zone}_interior"] = float(liquid[m].sum() / solid[m].sum())
-        ruptures = float(ser["bridges_ruptured"].values[last][-1] - ser["bridges_ruptured"].values[last][0])
-        strain = rate * (t[last][-1] - t[last][0])
-        per_bridge = float(np.mean(ser["liquid_bridge"].values[last] / np.maximum(ser["n_bridges"].values[last], 1)))
-        out["ruptures_per_strain"] = ruptures / n_free / strain
-        out["liquid_moved_per_strain"] = out["ruptures_per_strain"] * per_bridge
-    if cond == "migration 20 nl":
-        total = ser["liquid_total"].values
-        out["liquid_drift"] = float(np.max(np.abs(total - total[0])) / total[0])
-    out["cost_s"] = float(ds["wall_time"])
-    return out, cond, float(ds["steps_per_contact"]), int(ds["seed"])
-
-
 def load(root):
-    runs = {}
-    for name in sorted(os.listdir(root)):
-        folder = os.path.join(root, name)
-        if name.startswith("settle") or not os.path.isfile(os.path.join(folder, "done.json")):
-            continue
-        obs, cond, spc, seed = observables(folder)
-        runs[(cond, spc, seed)] = obs
-    return runs
+    """(condition, k, seed) → observables of every complete run."""
+    return {(cond, float(c["steps_per_contact"]), int(c["seed"])): obs for obs, cond, c in load_runs(root)}
 
 
 def statistics(data):
