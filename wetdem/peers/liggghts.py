@@ -167,7 +167,7 @@ def _mpirun_command(threads, binary):
     return cmd
 
 
-def _f(x):
+def input_number(x):
     """A float as LIGGGHTS reads it (round-trip precision, no numpy repr)."""
     return repr(float(x))
 
@@ -201,24 +201,24 @@ def write_data_file(path, pack, density, pad=None):
         f"{n} atoms",
         "1 atom types",
         "",
-        f"{_f(blo[0])} {_f(bhi[0])} xlo xhi",
-        f"{_f(blo[1])} {_f(bhi[1])} ylo yhi",
-        f"{_f(blo[2])} {_f(bhi[2])} zlo zhi",
+        f"{input_number(blo[0])} {input_number(bhi[0])} xlo xhi",
+        f"{input_number(blo[1])} {input_number(bhi[1])} ylo yhi",
+        f"{input_number(blo[2])} {input_number(bhi[2])} zlo zhi",
         "",
         "Atoms",
         "",
     ]
     dens = np.broadcast_to(np.asarray(density, dtype=float), (n,))
-    body = [f"{i + 1} 1 {_f(2.0 * rad[i])} {_f(dens[i])} "
-            f"{_f(pos[i, 0])} {_f(pos[i, 1])} {_f(pos[i, 2])}" for i in range(n)]
+    body = [f"{i + 1} 1 {input_number(2.0 * rad[i])} {input_number(dens[i])} "
+            f"{input_number(pos[i, 0])} {input_number(pos[i, 1])} {input_number(pos[i, 2])}" for i in range(n)]
     vel = pack.get("velocities")
     omg = pack.get("angular_velocities")
     text = "\n".join(lines + body) + "\n"
     if vel is not None or omg is not None:
         vel = np.zeros((n, 3)) if vel is None else np.asarray(vel, dtype=float).reshape(n, 3)
         omg = np.zeros((n, 3)) if omg is None else np.asarray(omg, dtype=float).reshape(n, 3)
-        vlines = [f"{i + 1} {_f(vel[i, 0])} {_f(vel[i, 1])} {_f(vel[i, 2])} "
-                  f"{_f(omg[i, 0])} {_f(omg[i, 1])} {_f(omg[i, 2])}" for i in range(n)]
+        vlines = [f"{i + 1} {input_number(vel[i, 0])} {input_number(vel[i, 1])} {input_number(vel[i, 2])} "
+                  f"{input_number(omg[i, 0])} {input_number(omg[i, 1])} {input_number(omg[i, 2])}" for i in range(n)]
         text += "\nVelocities\n\n" + "\n".join(vlines) + "\n"
     Path(path).write_text(text)
 
@@ -234,24 +234,24 @@ def make_input(pack, steps, dt, skin, warmup, material, datafile="packing.data",
             continue
         for side, pos in (("lo", lo[k]), ("hi", hi[k])):
             walls.append(string.Template(WALL_TEMPLATE).substitute(
-                name=f"{axis}{side}", axis=axis, pos=_f(pos)))
+                name=f"{axis}{side}", axis=axis, pos=input_number(pos)))
     return string.Template(INPUT_TEMPLATE).substitute(
         n=len(pack["radii"]),
         boundary=" ".join("p" if p else "f" for p in per),
         processors=processors,
         datafile=datafile,
-        skin=_f(skin),
-        kn=_f(material["kn"]),
-        kt=_f(material["kt"]),
-        gamman=_f(material["gamman"]),
-        gammat=_f(material["gammat"]),
-        mu=_f(material["mu"]),
-        dt=_f(dt),
+        skin=input_number(skin),
+        kn=input_number(material["kn"]),
+        kt=input_number(material["kt"]),
+        gamman=input_number(material["gamman"]),
+        gammat=input_number(material["gammat"]),
+        mu=input_number(material["mu"]),
+        dt=input_number(dt),
         walls="\n".join(walls) if walls else "# (no walls: every axis periodic)",
         cohesion="cohesion easo/capillary/viscous" if liquid else "",
-        liquid=string.Template(LIQUID_TEMPLATE).substitute({k: _f(v) for k, v in liquid.items()})
+        liquid=string.Template(LIQUID_TEMPLATE).substitute({k: input_number(v) for k, v in liquid.items()})
         if liquid else "# (dry: no cohesion)",
-        gravity=_f(material["gravity"]),
+        gravity=input_number(material["gravity"]),
         warmup=int(warmup),
         steps=int(steps),
         thermo_every=max(int(warmup), 1),
@@ -282,7 +282,7 @@ def parse_log(text):
     return version, runs
 
 
-def _run_input(cmd, input_name, workdir, timeout):
+def run_input(cmd, input_name, workdir, timeout):
     full = cmd + ["-in", input_name, "-log", "log.liggghts", "-echo", "none"]
     proc = subprocess.run(full, cwd=workdir, capture_output=True, text=True, timeout=timeout)
     logpath = Path(workdir) / "log.liggghts"
@@ -345,7 +345,7 @@ def run_liggghts(packing_npz, steps, threads=1, workdir=None, skin=None, warmup=
             make_input(pack, steps, dt, skin, warmup, mat, datafile="packing.data",
                        processors=processors, liquid=MIGRATION if liquid == "migration" else None))
         t0 = time.perf_counter()
-        log = _run_input(cmd, "in.bench", workdir, timeout)
+        log = run_input(cmd, "in.bench", workdir, timeout)
         wall = time.perf_counter() - t0
 
     version, runs = parse_log(log)
@@ -428,7 +428,7 @@ def check_damping_convention(radius=1.1e-3, speed=0.05, dt_fraction=500, binary=
                 "thermo_style    custom step atoms ke",
                 "thermo_style    custom step atoms ke\nthermo_modify   format float %.15g")
             (sub / "in.check").write_text(text)
-            log = _run_input([binary], "in.check", sub, 120)
+            log = run_input([binary], "in.check", sub, 120)
             ke = [float(m.group(2)) for m in
                   re.finditer(r"^\s*(\d+)\s+\d+\s+(\S+)\s*$", log, flags=re.M)]
             if len(ke) < 2:
@@ -467,17 +467,17 @@ def check_capillary(radii=(1.1e-3, 1.1e-3), contents=(0.0018, 0.0018), speed=0.0
         write_data_file(workdir / "packing.data", pk, mat["density"])
         text = make_input(pk, nsteps, dt, 0.2 * min(radii), 0, mat, datafile="packing.data",
                           processors="1 1 1", liquid=liq)
-        moves = [f"group           a{k} id {k}\nfix             move{k} a{k} move linear {_f(v[0])} {_f(v[1])} 0.0"
+        moves = [f"group           a{k} id {k}\nfix             move{k} a{k} move linear {input_number(v[0])} {input_number(v[1])} 0.0"
                  for k, v in ((1, pack["velocities"][0]), (2, pack["velocities"][1]))]
         text = text.replace("fix             integr all nve/sphere    # velocity Verlet, translation + rotation",
                             "\n".join(moves) + "    # kinematic: moved at their velocity whatever the force")
         # the contents per atom need the property LIGGGHTS creates at the first run (run 0, the warm-up)
-        sets = [f"set             atom {k + 1} property/atom surfaceLiquidContent {_f(c)}" for k, c in enumerate(contents)]
+        sets = [f"set             atom {k + 1} property/atom surfaceLiquidContent {input_number(c)}" for k, c in enumerate(contents)]
         text = text.replace("# timed part", "\n".join(sets) + "\ndump            d all custom 1 dump.txt id x y fx fy "
                             "tqz f_surfaceLiquidContent\ndump_modify     d sort id format \"%d" + " %.17g" * 6
                             + "\"\n# timed part")
         (workdir / "in.cap").write_text(text)
-        _run_input([binary], "in.cap", workdir, 120)
+        run_input([binary], "in.cap", workdir, 120)
         lines = (workdir / "dump.txt").read_text().splitlines()
     rows = []
     for k, line in enumerate(lines):
