@@ -3,8 +3,11 @@
 Temporary files are named ``.wetdem-tmp-*`` (``TMP_PREFIX``): wetdem.runner removes stale ones, and only
 those, while it holds the folder's lock. A write is a ``wetdem.interrupt.deferred`` section: a signal
 waits for it to finish (or fail) and never leaves a half-closed netCDF file or a held file lock behind.
+``inputs_key`` is the key a resumable output folder keeps in its done.json.
 """
 import errno
+import hashlib
+import json
 import os
 import shutil
 import tempfile
@@ -81,3 +84,14 @@ def write_text(path, text):
                 fh.write(text)
     except OSError as exc:
         raise write_failure(exc, path, len(text)) from None
+
+
+def inputs_key(*parts):
+    """The key of a folder's outputs: the first 16 hex digits of SHA-256 over the JSON of each part (dict
+    keys sorted, anything else by str). Equal inputs give equal keys: a run that finds its key in done.json
+    is complete."""
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(json.dumps(part, sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+

@@ -238,13 +238,6 @@ def cell_fields(dumps, grid, density, omega, t_start, t_end, interval, scene_tex
                           **(mask or {}))
 
 
-def _inputs_key(*parts):
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(json.dumps(part, sort_keys=True, default=str).encode())
-    return h.hexdigest()[:16]
-
-
 def run_cell(scene_path, start, out, overrides=None, duration=1.0, binary=None, timeout=None):
     """Run the cell of ``scene_path`` (with ``overrides``) from the sector state ``start`` in LIGGGHTS for
     ``duration`` [s] of shear and write OUT/fields.nc on the wetdem run's grid (its fields window:
@@ -252,6 +245,7 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, binary=None, 
     from .. import Simulation, load_scene
     from ..fields import FieldRecorder
     from ..geometry.split_bottom import angular_velocity, sector_angle
+    from ..io.atomic import inputs_key
     from ..io.state_file import load_state
     overrides = dict(overrides or {}, **{"particles.start": os.path.abspath(start), "particles.settle": False,
                                          "simulation.progress": False, "simulation.threads": 1})
@@ -260,7 +254,7 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, binary=None, 
         raise ValueError("run_cell runs the dry split-bottom cell (geometry.kind = split-bottom, liquid.mode = none)")
     out = Path(out)
     with open(start, "rb") as fh:
-        key = _inputs_key(scene.to_toml(), hashlib.sha256(fh.read()).hexdigest(), duration)
+        key = inputs_key(scene.to_toml(), hashlib.sha256(fh.read()).hexdigest(), duration)
     done_path = out / "done.json"
     if done_path.exists():
         done = json.loads(done_path.read_text())

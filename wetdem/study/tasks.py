@@ -5,7 +5,6 @@ complete run was already there) or failed with the error.
 A run writes what ``wetdem run`` writes, through the same recorders and writers (wetdem.io), then
 study.nc (wetdem.study.dataset) and, last, done.json.
 """
-import hashlib
 import json
 import os
 import time
@@ -14,7 +13,7 @@ import traceback
 from ..analysis import study_bridge_volume
 from ..fields import FieldRecorder
 from ..errors import SceneError
-from ..io.atomic import atomic_path, write_text
+from ..io.atomic import atomic_path, inputs_key, write_text
 from ..io.checkpoint import SkipFirst, load_checkpoint, load_recorders, save_checkpoint
 from ..io.fields_file import write_fields
 from ..io.series import SeriesRecorder
@@ -27,13 +26,6 @@ from .windows import LiquidWindows
 
 
 PARTIAL = "partial.npz"     # a study run's checkpoint while it runs (removed once study.nc is written)
-
-
-def _key(*parts):
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(json.dumps(part, sort_keys=True, default=str).encode())
-    return h.hexdigest()[:16]
 
 
 def _read_done(folder, key):
@@ -86,7 +78,7 @@ def settle_task(study, seed=None):
         over.update(study["settle"]["set"])
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
-        key = _key(name, scene.to_toml())
+        key = inputs_key(name, scene.to_toml())
         done = _read_done(folder, key)
         path = os.path.join(folder, "settled.npz")
         if done is not None and os.path.isfile(path):
@@ -127,7 +119,7 @@ def run_task(study, run, settled=None, matched=None):
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
         folder = os.path.join(study["out"], name)
-        key = _key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
+        key = inputs_key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
                    run.get("mode"), run.get("dialect"), run.get("bridge_volume"), run.get("steps_per_contact"),
                    run.get("seed"),
                    None if settled is None else settled.get("key"))
