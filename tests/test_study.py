@@ -7,6 +7,7 @@ kernels load from the on-disk cache in its worker processes once).
 """
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -132,6 +133,15 @@ def test_study_end_to_end(cluster, tiny, capsys):
     summary = json.loads((out / "summary-tiny.json").read_text())
     assert {r["name"] for r in summary["runs"]} == set(by)
 
+    # the whole study moved elsewhere (another checkout): its keys name files relative to the run folders,
+    # so every complete run is still complete there
+    moved = tiny.parent.parent / "moved"
+    shutil.copytree(tiny.parent, moved)
+    results, _ = run_study(load_study(str(moved / tiny.name)), scheduler=cluster.scheduler_address, progress=False)
+    by = {r["name"]: r for r in results}
+    assert all(by[n]["skipped"] for n in ("settle", "fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"))
+    assert by["settle"]["start"] == str(moved / "runs" / "settle" / "settled.npz")
+
 
 SEEDS = TINY.split("[settle]")[0].replace('name = "tiny"', 'name = "seeds"').replace("duration = 0.1", "duration = 0.04") \
     .replace("workers = 2", "workers = 2\nseeds = [1, 2]") \
@@ -227,3 +237,27 @@ def test_stopped_run_continues_from_its_checkpoint_with_the_same_bits(tmp_path, 
         assert np.array_equal(sa["kinetic_energy"].values, sb["kinetic_energy"].values)
     with np.load(a / "checkpoint.npz") as ca, np.load(b / "checkpoint.npz") as cb:
         assert np.array_equal(ca["positions"], cb["positions"]) and np.array_equal(ca["film_volumes"], cb["film_volumes"])
+
+
+def test_done_record_made_before_a_key_was_added(tmp_path):
+    """A run recorded before a scene key existed matches the key over its own setting names (the added key at
+    its default left out); a key it has never seen that now differs from its default makes it stale."""
+    from wetdem.scene import load_scene, setting_names
+    from wetdem.study.tasks import _read_done
+    scene = load_scene(MINI, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11})
+    names = setting_names(scene.settings(tmp_path))
+    assert "liquid.viscosity" in names and scene["liquid"]["viscosity"] == 0.0
+    older = [n for n in names if n != "liquid.viscosity"]
+    full, without = scene.settings(tmp_path), scene.settings(tmp_path, older)
+    assert "viscosity" in full["liquid"] and "viscosity" not in without["liquid"]
+    given = {k: v for k, v in full["liquid"].items() if k != "viscosity" and v is not None}    # None: not given
+    assert given == {k: v for k, v in without["liquid"].items() if v is not None}
+    viscous = load_scene(MINI, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11, "liquid.viscosity": 1e-3})
+    assert viscous.settings(tmp_path, older)["liquid"]["viscosity"] == 1e-3
+
+    def key_of(known):
+        return "old" if known == older else "new"
+    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": "old", "settings": older}))
+    assert _read_done(str(tmp_path), key_of)["key"] == "old"
+    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": "old"}))
+    assert _read_done(str(tmp_path), key_of) is None

@@ -458,9 +458,27 @@ class Scene:
         """The resolved scene as TOML text (written next to every run's outputs). With ``relative_to`` (a
         folder), the files it names (particles.start, liquid.film_file) are written relative to that folder
         where they can be (same drive), so a run folder moved together with those files stays valid."""
+        return dumps(self._relative(relative_to))
+
+    def settings(self, relative_to, known=None):
+        """The resolved scene as the nested dict an output folder's key is made of: the files it names
+        relative to ``relative_to`` (as in ``to_toml``), so the key does not depend on where the folders
+        lie, and, with ``known`` (the ``setting_names`` of a recorded run), without the keys outside
+        ``known`` that hold their default: a key added since then, at its default, keeps the behaviour the
+        run had, so the run stays valid."""
+        data = self._relative(relative_to)
+        if known is None:
+            return data
+        known = set(known)
+        return {name: ({k: v for k, v in value.items()
+                        if f"{name}.{k}" in known or v != SCHEMA.keys[name].keys[k].default}
+                       if isinstance(SCHEMA.keys.get(name), Table) else value)
+                for name, value in data.items()}
+
+    def _relative(self, relative_to):
         data = self.data
         if relative_to is None:
-            return dumps(data)
+            return data
         for table, key in PATH_KEYS:
             given = data[table][key]
             if given is None:
@@ -471,7 +489,13 @@ class Scene:
             except ValueError:          # another drive: only the absolute path names it
                 given = path
             data = dict(data, **{table: dict(data[table], **{key: given})})
-        return dumps(data)
+        return data
+
+
+def setting_names(settings):
+    """The ``table.key`` names of the keys given in ``settings`` (a ``Scene.settings`` dict)."""
+    return sorted(f"{name}.{k}" for name, value in settings.items() if isinstance(SCHEMA.keys.get(name), Table)
+                  for k, v in value.items() if v is not None)
 
 
 #: (table, key) of every file a scene names, relative to the scene's folder

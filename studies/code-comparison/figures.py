@@ -3,10 +3,10 @@ mercurydpm, yade and liggghts dialects — velocity profiles, contact-number pro
 (the three comparisons of Gladkyy, Roy, Weinhart, Luding, Schwarze, PARTICLES 2015).
 
     wetdem study studies/code-comparison/study.toml
-    python studies/code-comparison/figures.py [studies/runs/code-comparison.nc]
+    python studies/code-comparison/figures.py [studies/results/code-comparison.nc]
 
 Writes studies/code-comparison/figures/*.png and numbers.md. The dry run of the wetting study
-(studies/runs/dry-wetdem/study.nc), when present, is drawn as a reference.
+(studies/results/dry-wetdem/study.nc), when present, is drawn as a reference.
 """
 import os
 import sys
@@ -21,8 +21,8 @@ import xarray as xr
 from wetdem.analysis import erf_profile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT = os.path.join(HERE, "..", "runs", "code-comparison.nc")
-DRY = os.path.join(HERE, "..", "runs", "dry-wetdem", "study.nc")
+DEFAULT = os.path.join(HERE, "..", "results", "code-comparison.nc")
+DRY = os.path.join(HERE, "..", "results", "dry-wetdem", "study.nc")
 FIG = os.path.join(HERE, "figures")
 DPI = 90
 COLORS = {"wetdem": "black", "mercurydpm": "tab:blue", "yade": "tab:green", "liggghts": "tab:orange"}

@@ -1,6 +1,6 @@
 """LIGGGHTS 3.8 against wetdem on the mini split-bottom cell, binned by the same fields code.
 
-    python -m wetdem.peers.cell --study studies/shear-rate/study.toml --seed 1 --out studies/runs/peers/liggghts-shear-rate-s1
+    python -m wetdem.peers.cell --study studies/shear-rate/study.toml --seed 1 --out studies/results/peers/liggghts-shear-rate-s1
     python studies/peers-cell/compare.py [LIGGGHTS_OUT ...]
 
 The LIGGGHTS runs (wetdem.peers.cell: the whole 360° cell made of the sector's filling, dry, 3 rpm, 1 s of
@@ -22,7 +22,7 @@ from wetdem.analysis import run_numbers
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-RUNS = os.path.join(ROOT, "studies", "runs")
+RUNS = os.path.join(ROOT, "studies", "results")
 WETDEM = os.path.join(RUNS, "shear-rate")
 DEFAULT = [os.path.join(RUNS, "peers", "liggghts-shear-rate-s1")]
 FIG = os.path.join(ROOT, "docs", "figures", "peers-cell-liggghts.png")

@@ -4,7 +4,7 @@ studies/shear-rate/study.toml (3 rpm, fields over 0.5-1 s) with those of studies
 
     python studies/shear-rate/figures.py [OUT_3RPM] [OUT_1RPM]
 
-OUT_1RPM may also be studies/runs/timestep (its t_c/30 runs: other fillings). For every condition and
+OUT_1RPM may also be studies/results/timestep (its t_c/30 runs: other fillings). For every condition and
 observable: the means at both rates and their difference Δ with its z: paired by seed where both rates
 ran the same seeds (z = mean(d) / (sd(d)/sqrt(n)), d the per-seed differences), else Δ / sqrt(s₁²/n₁ +
 s₃²/n₃). The shear rate in the band is divided by the rotation rate. Writes studies/shear-rate/figures/rate.md
@@ -23,7 +23,7 @@ from observables import OBSERVABLES, load_runs  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-RUNS = os.path.join(ROOT, "studies", "runs")
+RUNS = os.path.join(ROOT, "studies", "results")
 RPM = {"1 rpm": 1.0, "3 rpm": 3.0}
 SCALED = {"strain_rate_band": "per rpm", "ruptures_per_strain": None, "liquid_moved_per_strain": None}
 SKIP = ("liquid_drift", "cost_s")

@@ -1,6 +1,6 @@
 """The time-step error budget of the mini cell from the runs of studies/timestep/study.toml.
 
-    python studies/timestep/figures.py [OUT]      # OUT: the study's run folder (default studies/runs/timestep)
+    python studies/timestep/figures.py [OUT]      # OUT: the study's run folder (default studies/results/timestep)
 
 For every condition (dry, fixed 20 nl, migration at the water content of the same seed's fixed run) and
 resolution (dt = t_c/k) it takes the observables of each seed's run (``observables``) and
@@ -23,7 +23,7 @@ from observables import OBSERVABLES, load_runs  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-DEFAULT_OUT = os.path.join(ROOT, "studies", "runs", "timestep")
+DEFAULT_OUT = os.path.join(ROOT, "studies", "results", "timestep")
 FIG = os.path.join(HERE, "figures")
 DOC_FIG = os.path.join(ROOT, "docs", "figures", "timestep-budget.png")
 REFERENCE = 50.0

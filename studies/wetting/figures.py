@@ -1,7 +1,7 @@
 """Figures and numbers of the wetting study (docs/studies.md).
 
     wetdem study studies/wetting/study.toml
-    python studies/wetting/figures.py [studies/runs/wetting.nc]
+    python studies/wetting/figures.py [studies/results/wetting.nc]
 
 Writes studies/wetting/figures/*.png and numbers.md (the tables quoted in docs/studies.md).
 """
@@ -18,7 +18,7 @@ import xarray as xr
 from wetdem.analysis import erf_profile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT = os.path.join(HERE, "..", "runs", "wetting.nc")
+DEFAULT = os.path.join(HERE, "..", "results", "wetting.nc")
 FIG = os.path.join(HERE, "figures")
 DPI = 90
 

@@ -18,7 +18,7 @@ from ..io.checkpoint import SkipFirst, load_checkpoint, load_recorders, save_che
 from ..io.fields_file import write_fields
 from ..io.series import SeriesRecorder
 from ..io.state_file import save_state
-from ..scene import load_scene
+from ..scene import dumps, load_scene, setting_names
 from ..simulation import Simulation
 from .dataset import study_dataset
 from .spec import THREAD_OVERRIDES, mode_overrides, settle_name
@@ -28,16 +28,25 @@ from .windows import LiquidWindows
 PARTIAL = "partial.npz"     # a study run's checkpoint while it runs (removed once study.nc is written)
 
 
-def _read_done(folder, key):
+def _read_done(folder, key_of):
+    """The done.json record of the complete run in ``folder`` whose key is ``key_of(known)`` (None when
+    there is none). ``key_of(None)`` is the key over the whole scene; a record made before keys were added
+    to the scene matches ``key_of(record's setting names)``: the scene without the added keys, when they
+    hold their defaults."""
     path = os.path.join(folder, "done.json")
     try:
         with open(path) as fh:
             done = json.load(fh)
     except (OSError, ValueError):
         return None
-    if done.get("key") != key or done.get("status") != "complete":
+    if done.get("status") != "complete":
         return None
-    return done
+    if done.get("key") == key_of(None):
+        return done
+    known = done.get("settings")
+    if known is not None and done.get("key") == key_of(known):
+        return done
+    return None
 
 
 def _write_done(folder, record):
@@ -78,11 +87,14 @@ def settle_task(study, seed=None):
         over.update(study["settle"]["set"])
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
-        key = inputs_key(name, scene.to_toml())
-        done = _read_done(folder, key)
+
+        def key_of(known):
+            return inputs_key(name, dumps(scene.settings(folder, known)))
+        key = key_of(None)
+        done = _read_done(folder, key_of)
         path = os.path.join(folder, "settled.npz")
         if done is not None and os.path.isfile(path):
-            return dict(done["result"], skipped=True)
+            return dict(done["result"], start=path, skipped=True)
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         t0 = time.perf_counter()
@@ -93,7 +105,8 @@ def settle_task(study, seed=None):
         result = {"name": name, "status": "complete", "key": key, "start": path, "wall_s": wall,
                   "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
                   "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy()}
-        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result})
+        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result,
+                            "settings": setting_names(scene.settings(folder))})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
         return failure_result(name, exc)
@@ -119,17 +132,21 @@ def run_task(study, run, settled=None, matched=None):
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
         folder = os.path.join(study["out"], name)
-        key = inputs_key("run", scene.to_toml(), study["duration"], study["window"], study["snapshot_interval"],
-                   run.get("mode"), run.get("dialect"), run.get("bridge_volume"), run.get("steps_per_contact"),
-                   run.get("seed"),
-                   None if settled is None else settled.get("key"))
-        done = _read_done(folder, key)
+        settle_key = None if settled is None else settled.get("key")
+
+        def key_of(known):
+            return inputs_key("run", dumps(scene.settings(folder, known)), study["duration"], study["window"],
+                              study["snapshot_interval"], run.get("mode"), run.get("dialect"),
+                              run.get("bridge_volume"), run.get("steps_per_contact"), run.get("seed"), settle_key)
+        key = key_of(None)
+        done = _read_done(folder, key_of)
         if done is not None and os.path.isfile(os.path.join(folder, "study.nc")):
             return dict(done["result"], skipped=True)
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         result = _simulate(study, run, scene, folder, key)
-        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result})
+        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result,
+                            "settings": setting_names(scene.settings(folder))})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (any failure of a run is its result)
         return failure_result(name, exc)
