@@ -155,7 +155,9 @@ CASES = [("wetdem", None), ("mercurydpm", None), ("yade", None), ("liggghts", No
          ("yade", {"particle_conserve": True}), ("wetdem", {"formation": "cap-share"}),
          ("wetdem", {"walls": "dry"}), ("mercurydpm", {"walls": "dry"}),
          ("wetdem", {"walls": "film", "wall_film": 1e-9, "wall_offer": 1e-11}),
-         ("yade", {"walls": "reservoir", "wall_offer": 1e-11})]
+         ("yade", {"walls": "reservoir", "wall_offer": 1e-11}),
+         ("wetdem", {"walls": ["reservoir", "film"], "wall_film": [0.0, 1e-9], "wall_offer": [2e-11, 1e-11],
+                     "viscosity": 1e-3})]
 
 
 @pytest.mark.parametrize("dialect, rules", CASES)
@@ -288,6 +290,34 @@ def test_reservoir_wall_counts_what_it_gave():
     assert sim.particles.film_volumes[0] == pytest.approx(0.5 * (v + offer), rel=1e-15)
     assert sim.liquid.wall_store[0] == pytest.approx(0.5 * (v - offer), rel=1e-15)
     assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-15)
+
+
+def test_each_wall_has_its_own_liquid():
+    """liquid.walls, wall_film and wall_offer as lists, one per wall: two dry grains dropped on a film floor
+    (store 1e-9, offer 1e-11) and pushed up against a reservoir ceiling (offer 2e-11), and a third on a wall
+    with no liquid; each wall gives and takes by its own rule, the none wall forms no bridge, and films,
+    bridges and stores add up to the start's."""
+    top = 10 * R
+    walls = [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]},
+             {"type": "plane", "point": [0, 0, top], "normal": [0, 0, -1]},
+             {"type": "plane", "point": [20 * R, 0, 0], "normal": [-1, 0, 0]}]
+    scene = placed_scene([[0, 0, R + 1e-5], [6 * R, 0, top - R - 1e-5], [20 * R - R - 1e-5, 0, 5 * R]], [R, R, R],
+                         [[0, 0, -0.3], [0, 0, 0.3], [0.3, 0, 0]], material={"friction": 0.0},
+                         liquid={"mode": "migration", "film_volume": 0.0, "max_bridge_volume": 4e-11,
+                                 "walls": ["film", "reservoir", "none"], "wall_film": [1e-9, 0.0, 0.0],
+                                 "wall_offer": [1e-11, 2e-11, 0.0]}, walls=walls)
+    sim = wetdem.Simulation(scene)
+    assert list(sim.liquid.wall_store) == [1e-9, 0.0, 0.0]
+    seen = np.zeros(3)
+    for _ in range(600):
+        sim.advance(1)
+        seen = np.maximum(seen, sim.liquid.wall_bridge.max(axis=0))
+        assert sim.liquid_balance()["total"] == pytest.approx(1e-9, rel=1e-15)
+    assert list(seen) == [1e-11, 2e-11, 0.0]
+    assert sim.n_bridges() == 0 and np.all(sim.particles.velocities[:, :] * [[0, 0, 1], [0, 0, -1], [-1, 0, 0]]
+                                           >= 0)
+    assert sim.particles.film_volumes == pytest.approx([0.5e-11, 1e-11, 0.0], rel=1e-15)
+    assert sim.liquid.wall_store == pytest.approx([1e-9 - 0.5e-11, -1e-11, 0.0], rel=1e-15)
 
 
 def test_wall_store_travels_with_the_saved_state(tmp_path):

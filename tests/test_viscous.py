@@ -232,6 +232,97 @@ def test_stress_read_back_includes_the_viscous_force():
     assert abs(capillary[k, 1]) > 1e-3 * np.linalg.norm(capillary[k])      # a tangential part: the viscous one
 
 
+def on_wall(liquid=None, overlap=1e-6, wall_velocity=(0.0, 0.0, 0.0)):
+    """A heavy free sphere (walls act on free particles only) touching the plane z = 0 by ``overlap`` (so a
+    wall bridge forms), moving away at SPEED; the wall translates within itself at ``wall_velocity``.
+    Fixed-volume bridges on a dry wall without capillary force (model none) and no contact force, unless
+    ``liquid`` says otherwise."""
+    table = {"mode": "fixed", "bridge_volume": 2e-11, "model": "none", "viscosity": ETA, "walls": "dry"}
+    table.update(liquid or {})
+    scene = placed_scene([[0, 0, R - overlap]], [R], [[0, 0, SPEED]], liquid=table, dt=1e-5,
+                         material={"density": 1e6}, contact={"normal": "none", "tangential": "none"},
+                         walls=[{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1],
+                                 "velocity": list(wall_velocity)}])
+    return wetdem.Simulation(scene)
+
+
+def lift_to(sim, gap):
+    """Advance until the sphere's gap to the wall reaches ``gap`` [m], then stop it."""
+    while sim.particles.positions[0, 2] - R < gap:
+        sim.advance(1)
+    assert sim.liquid.wall_bridge[0, 0] > 0
+    sim.particles.velocities = np.zeros((1, 3))
+
+
+def pass_velocities(sim):
+    """The velocity and spin the last force pass saw: the half-step ones, v - dt/2 F/m and w - dt/2 T/I (no
+    gravity in these scenes)."""
+    f, tq = sim.particles.forces[0], sim.particles.torques[0]
+    return (sim.particles.velocities[0] - 0.5 * sim.dt * f * sim.P.inv_mass[0],
+            sim.particles.angular_velocities[0] - 0.5 * sim.dt * tq * sim.P.inv_inertia[0])
+
+
+def test_squeeze_film_on_a_wall_is_reynolds():
+    """A sphere approaching a plane wall: the force at every gap is the sphere-plane Reynolds force
+    6 pi eta R^2 v/s (R* = R) at the speed v of the pass, along the normal, pushing it off (1e-9)."""
+    sim = on_wall()
+    lift_to(sim, 2e-4)
+    sim.particles.velocities = [[0, 0, -SPEED]]
+    checked = 0
+    while sim.particles.positions[0, 2] - R > 2e-6:
+        sim.advance(1)
+        s = sim.particles.positions[0, 2] - R
+        f = sim.particles.forces[0]
+        v, _ = pass_velocities(sim)
+        assert f[2] == pytest.approx(reynolds(ETA, R, -v[2], s), rel=1e-9) and np.all(f[:2] == 0.0)
+        checked += 1
+    assert checked > 500
+
+
+def test_wall_sliding_under_a_sphere_is_goldman():
+    """A sphere at a fixed gap above a wall that slides at speed U: Goldman, Cox & Brenner's drag
+    6 pi eta R (8/15 ln(R/s) + 0.9588) (U - v) along the wall's motion, and the torque -(R + s/2) n x F_t
+    (1e-9), with the small normal Reynolds force of the pass's v_z; and a sphere sliding over a wall at rest,
+    by the same formula with the relative speed."""
+    speed = 0.02
+    for target in (1e-5, 1e-4):
+        for wall, sphere in ((speed, 0.0), (0.0, -speed)):
+            sim = on_wall(wall_velocity=(wall, 0.0, 0.0))
+            lift_to(sim, target)
+            sim.particles.velocities = [[sphere, 0, 0]]
+            sim.advance(1)
+            s = sim.particles.positions[0, 2] - R
+            f, tq = sim.particles.forces[0], sim.particles.torques[0]
+            v, w = pass_velocities(sim)
+            lever = R + 0.5 * s
+            slip = wall - v[0] + lever * w[1]        # the wall's surface against the sphere's point at -lever z
+            expected = goldman(ETA, R, slip, s)
+            assert f[0] == pytest.approx(expected, rel=1e-9) and f[1] == 0.0
+            assert f[2] == pytest.approx(reynolds(ETA, R, -v[2], s), rel=1e-9)      # the small v_z of the pass
+            assert tq[1] == pytest.approx(-lever * expected, rel=1e-9) and tq[0] == 0.0 and tq[2] == 0.0
+
+
+def test_stress_read_back_includes_the_viscous_wall_force():
+    """wetdem.contact_forces.wall_forces: a wall bridge's force is its capillary plus its viscous force, the
+    one the engine applied (read back at the pass's velocities)."""
+    from wetdem.contact_forces import wall_forces
+    from wetdem.engine import FRICTION, TENSION
+    sim = on_wall({"model": "willett-analytic"})
+    lift_to(sim, 3e-5)
+    sim.particles.velocities = [[0.01, 0.0, -0.002]]
+    sim.particles.angular_velocities = [[0.0, 4.0, 0.0]]
+    sim.advance(2)
+    P = sim.P
+    shape = (len(P.radius), sim.walls.kind.shape[0], 3)
+    contact, capillary, branch = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    v, w = pass_velocities(sim)             # the read-back at the velocities the engine's pass saw
+    wall_forces(P.pos, v[None, :], w[None, :], P.radius, P.species, sim.walls, sim.tables, sim.params[TENSION] != 0,
+                sim.params[FRICTION] != 0, sim.liquid.wall_bridge, sim.liquid.lpar, sim.liquid.lint, contact,
+                capillary, branch)
+    np.testing.assert_allclose(capillary[0, 0], sim.F.force.sum(axis=0)[0], rtol=1e-12)
+    assert abs(capillary[0, 0, 0]) > 1e-3 * np.linalg.norm(capillary[0, 0])   # a tangential part: the viscous one
+
+
 def free_pair(viscosity, steps=4000, dt=2e-6):
     """Two free spheres that start touching, moving apart and sliding, one spinning: the bridge forms and is
     stretched (no capillary force: model none, so that they fly apart); the contact is elastic and

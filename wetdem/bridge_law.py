@@ -72,7 +72,12 @@ def viscous_coefficients(ri, rj, gap, law):
     normal, F_t = −c_t v_t. R* = r_i r_j/(r_i + r_j); below s_min = max(min_gap, min_gap_ratio R*) the gap is
     held at s_min, or (cutoff) both are 0. c_n = 6π η R*²/s (Reynolds), c_t = 6π η R* (8/15 ln(R*/s) + 0.9588)
     (Goldman), not below 0 (it would be past s = 6.03 R*, far outside the formula's s ≪ R*)."""
-    r = ri * rj / (ri + rj)
+    return viscous_coefficients_of(ri * rj / (ri + rj), gap, law)
+
+
+@njit(cache=True, inline="always")
+def viscous_coefficients_of(r, gap, law):
+    """(c_n, c_t) [kg/s] of ``viscous_coefficients`` for the effective radius ``r`` = R* [m] (a wall: r_i)."""
     s_min = max(law.min_gap, law.min_gap_ratio * r)
     s = gap
     if gap <= s_min:
@@ -112,6 +117,32 @@ def viscous_force(ri, rj, d0, d1, d2, u0, u1, u2, wi0, wi1, wi2, wj0, wj1, wj2, 
     fn = -cn * vn
     return (fn * n0 + t0, fn * n1 + t1, fn * n2 + t2, n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0,
             ai, aj)
+
+
+@njit(cache=True, inline="always")
+def viscous_wall_force(ri, dist, n0, n1, n2, u0, u1, u2, w0, w1, w2, law):
+    """Viscous force of a particle-wall bridge on the particle [N] and its torque lever: ``dist`` the centre's
+    distance from the wall's surface, n̂ from the wall to the centre, u = v_i − v_wall (the wall's surface
+    velocity at its nearest point), w the particle's spin [rad/s]. The sphere-plane limit of the pair's
+    forces, R* = r_i: F_n = −6π η r_i² v_n/s (Reynolds) and F_t = −6π η r_i (8/15 ln(r_i/s) + 0.9588) v_t
+    (Goldman, Cox & Brenner, Chem. Eng. Sci. 22 (1967) 637, whose result is for a sphere beside a plane),
+    s = dist − r_i held at s_min as for a pair; v at the lever point, v_c = u − a w × n̂ with a = r_i + s/2
+    (r_i for a stretched bridge with ``radius_lever``). Returns (F0, F1, F2, m0, m1, m2, a): the torque on
+    the particle is −a m, m = n̂ × F_t."""
+    gap = dist - ri
+    cn, ct = viscous_coefficients_of(ri, gap, law)
+    a = ri + 0.5 * gap
+    if law.radius_lever and gap >= 0.0:
+        a = ri
+    c0 = u0 - a * (w1 * n2 - w2 * n1)
+    c1 = u1 - a * (w2 * n0 - w0 * n2)
+    c2 = u2 - a * (w0 * n1 - w1 * n0)
+    vn = c0 * n0 + c1 * n1 + c2 * n2
+    t0 = -ct * (c0 - vn * n0)
+    t1 = -ct * (c1 - vn * n1)
+    t2 = -ct * (c2 - vn * n2)
+    fn = -cn * vn
+    return fn * n0 + t0, fn * n1 + t1, fn * n2 + t2, n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0, a
 
 
 @njit(cache=True, inline="always")

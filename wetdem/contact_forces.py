@@ -17,7 +17,7 @@ import math
 from numba import njit
 
 from .bridge_law import (DRY, INVISCID, bridge_force, bridge_law, touching_bridge_force, viscous_force,
-                         viscous_law)
+                         viscous_law, viscous_wall_force)
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_cap
 from .geometry.walls import wall_distance, wall_surface_velocity
@@ -117,12 +117,17 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
 def wall_forces(pos, vel, omega, radius, species, walls, T, tension, friction, wall_bridge, lpar, lint, contact,
                 capillary, branch):
     """Forces on each particle i from each wall w (N, W, 3) [N]: ``contact[i, w]`` of a touching contact,
-    ``capillary[i, w]`` of a particle-wall bridge, and ``branch[i, w]`` = x_i − x_c [m], x_c the point of the
-    wall's surface nearest to the centre (the contact point); all zero where the pair has neither."""
+    ``capillary[i, w]`` of a particle-wall bridge, capillary and viscous, and ``branch[i, w]`` = x_i − x_c [m],
+    x_c the point of the wall's surface nearest to the centre (the contact point); all zero where the pair
+    has neither."""
     kind, point, direction, wall_radius, inside = walls.kind, walls.point, walls.direction, walls.radius, walls.inside
     law = DRY
+    viscous = False
+    vlaw = INVISCID
     if lpar is not None:
         law = bridge_law(lpar, lint)
+        viscous = lpar[VISCOSITY] > 0.0
+        vlaw = viscous_law(lpar, lint)
     wet = wall_bridge.shape[1] > 0
     for i in range(radius.shape[0]):
         ri = radius[i]
@@ -148,6 +153,15 @@ def wall_forces(pos, vel, omega, radius, species, walls, T, tension, friction, w
                 capillary[i, w, 0] = -fc * n0
                 capillary[i, w, 1] = -fc * n1
                 capillary[i, w, 2] = -fc * n2
+                if viscous:
+                    u0, u1, u2 = wall_surface_velocity(point, direction, walls.velocity, walls.spin, w,
+                                                       x0 - dist * n0, x1 - dist * n1, x2 - dist * n2)
+                    v0, v1, v2, _, _, _, _ = viscous_wall_force(ri, dist, n0, n1, n2, vel[i, 0] - u0, vel[i, 1] - u1,
+                                                                vel[i, 2] - u2, omega[i, 0], omega[i, 1],
+                                                                omega[i, 2], vlaw)
+                    capillary[i, w, 0] += v0
+                    capillary[i, w, 1] += v1
+                    capillary[i, w, 2] += v2
             if not walls.touch[i, w]:
                 continue
             u0, u1, u2 = wall_surface_velocity(point, direction, walls.velocity, walls.spin, w, x0 - dist * n0,

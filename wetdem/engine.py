@@ -15,12 +15,13 @@ import math
 from numba import njit, prange
 
 from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
-                         touching_needs_law, viscous_force, viscous_law)
+                         touching_needs_law, viscous_force, viscous_law, viscous_wall_force)
 from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .capillary_laws import effective_radius
 from .liquid import BREAK, FORM, VISCOSITY, event_pass, flag_event, liquid_arrays
+from .liquid_rules import WALL_LIQUIDS
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
@@ -33,6 +34,7 @@ N_PARAMS = 11
 STEPS, BUILDS, NEEDED_PAIRS, LOST = range(4)
 N_COUNTERS = 4
 
+NO_WALL_LIQUID = WALL_LIQUIDS["none"]      # a wall whose liquid.walls is none forms no bridges
 OK = 0
 GROW_PAIRS = 1
 LOST_CONTACT = 2
@@ -232,7 +234,7 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
 
 @njit(cache=True)
 def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
-                wall_event, lpar, lint):
+                wall_event, wall_liquid, lpar, lint):
     """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall).
     Written out in the particle loop, like the pair loop: a call per particle near a wall would pay its
     array arguments' reference counts for every such particle, all of them in the bottom chunk of a
@@ -295,7 +297,7 @@ def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, t
                     F0 -= fc * n0
                     F1 -= fc * n1
                     F2 -= fc * n2
-                elif not touch[i, w]:
+                elif not touch[i, w] and wall_liquid[w] != NO_WALL_LIQUID:
                     wall_event[i, w] = FORM
                     events += 1
             touch[i, w] = 1
@@ -323,7 +325,7 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
     without their code (the tests on them are resolved at compile time), and the loops below get their
     arrays one by one, never as a tuple (see _pair_range)."""
     shift, rot = periodic_arrays(periodic)
-    bridge, event, found, pending, lpar, lint, counts, wall_bridge, wall_event = liquid_arrays(NL, liquid)
+    bridge, event, found, pending, lpar, lint, counts, wall_bridge, wall_event, wall_liquid = liquid_arrays(NL, liquid)
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
@@ -348,7 +350,7 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
         wall_events = 0
         if walls is not None:
             wall_events = _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
-                                      dt, tension, friction, wall_bridge, wall_event, lpar, lint)
+                                      dt, tension, friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
         if liquid is not None:
             counts[c, 0] = pair_events
             counts[c, 1] = wall_events
@@ -397,20 +399,54 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
             tq[j, 2] -= aj * m2
 
 
+@njit(cache=True)
+def _viscous_wall_range(i0, i1, pos, vel, omega, radius, walls, wall_bridge, wall_event, f, tq, law):
+    """The viscous force and torque (wetdem.bridge_law.viscous_wall_force) of every particle-wall bridge of
+    particles i0 ≤ i < i1 that the force pass left standing (a volume, no rupture flagged), into f, tq."""
+    kind, point, direction, wall_radius, inside, span = (walls.kind, walls.point, walls.direction, walls.radius,
+                                                         walls.inside, walls.span)
+    near = walls.near
+    for i in range(i0, i1):
+        near_i = near[i]
+        if near_i == 0:
+            continue
+        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+        for w in range(wall_bridge.shape[1]):
+            if not (near_i >> w) & 1 or wall_bridge[i, w] <= 0.0 or wall_event[i, w] == BREAK:
+                continue
+            dist, n0, n1, n2 = wall_distance(kind, point, direction, wall_radius, inside, span, w, x0, x1, x2)
+            u0, u1, u2 = wall_surface_velocity(point, direction, walls.velocity, walls.spin, w, x0 - dist * n0,
+                                               x1 - dist * n1, x2 - dist * n2)
+            F0, F1, F2, m0, m1, m2, a = viscous_wall_force(radius[i], dist, n0, n1, n2, vel[i, 0] - u0,
+                                                           vel[i, 1] - u1, vel[i, 2] - u2, omega[i, 0],
+                                                           omega[i, 1], omega[i, 2], law)
+            f[i, 0] += F0
+            f[i, 1] += F1
+            f[i, 2] += F2
+            tq[i, 0] -= a * m0
+            tq[i, 1] -= a * m1
+            tq[i, 2] -= a * m2
+
+
 @njit(cache=True, parallel=True)
-def viscous_pass(P, F, NL, periodic, liquid):
-    """The bridges' viscous forces of this step (a wet scene with liquid.viscosity > 0), after the force pass
-    and before its event pass, into the same per-chunk buffers, chunk by chunk as the force pass (so a run is
-    bit-identical for a given thread count); the scenes without viscosity never call it."""
+def viscous_pass(P, F, NL, walls, periodic, liquid):
+    """The bridges' viscous forces of this step (a wet scene with liquid.viscosity > 0), pairs and then walls,
+    after the force pass and before its event pass, into the same per-chunk buffers, chunk by chunk as the
+    force pass (so a run is bit-identical for a given thread count); the scenes without viscosity never
+    call it."""
     shift, rot = periodic_arrays(periodic)
     law = viscous_law(liquid.lpar, liquid.lint)
     force, torque, bounds = F.force, F.torque, F.bounds
     pos, vel, omega, radius = P.pos, P.vel, P.omega, P.radius
     start, partner, image, bridge, event = NL.start, NL.j, NL.image, NL.bridge, NL.event
+    wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         _viscous_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, start, partner, image, bridge, event,
                        force[c], torque[c], shift, rot, law)
+        if walls is not None and wall_bridge.shape[1] > 0:
+            _viscous_wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, walls, wall_bridge, wall_event,
+                                force[c], torque[c], law)
 
 
 @njit(cache=True, parallel=True)
@@ -614,7 +650,7 @@ def forces_and_events(P, F, NL, T, params, walls, periodic, liquid):
     force_pass(P, F, NL, T, params, walls, periodic, liquid)
     if liquid is not None:
         if liquid.lpar[VISCOSITY] > 0.0:
-            viscous_pass(P, F, NL, periodic, liquid)
+            viscous_pass(P, F, NL, walls, periodic, liquid)
         if liquid.counts.sum() > 0:
             pairs, n_flagged = event_pass(P.radius, NL, liquid, False)
             close_events(P, F, NL, periodic, liquid, pairs, n_flagged)

@@ -42,6 +42,7 @@ from numba.extending import overload
 from . import capillary_laws
 from .dialects import VISCOUS_GAP_RULES, VISCOUS_LEVERS, resolved_switches
 from .errors import SceneError
+from .scene import wall_liquids
 from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
 
 Liquid = namedtuple("Liquid", [
@@ -54,7 +55,9 @@ Liquid = namedtuple("Liquid", [
                      #   loop (stretched bridges, formations, the law at contact), chunk c's from bounds[c]
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
-    "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 with liquid.walls = "none")
+    "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 when every wall's liquid.walls is "none")
+    "wall_liquid",   # (W,) int64, each wall's liquid (liquid_rules.WALL_LIQUIDS: none, dry, film, reservoir)
+    "wall_offer",    # (W,) m^3, what a film or reservoir wall puts into each new bridge
     "dry",           # (N,) int32, 1: the particle holds no liquid (liquid.rough_walls = "dry": the rough-wall
                      #   particles), its part of a ruptured bridge goes to the other particle
     "wall_store",    # (W,) m^3, the liquid each wall holds (film walls; reservoir walls: the net liquid taken)
@@ -67,32 +70,30 @@ Liquid = namedtuple("Liquid", [
 
 def liquid_arrays(NL, liquid):
     """The force pass's liquid arrays (bridge, event, found, pending, lpar, lint, counts, wall_bridge,
-    wall_event), or nine None in a dry scene: for compiled code, where the choice is made at compile time
-    (the loops get plain arrays or None, never the tuple)."""
+    wall_event, wall_liquid), or ten None in a dry scene: for compiled code, where the choice is made at
+    compile time (the loops get plain arrays or None, never the tuple)."""
     if liquid is None:
-        return (None,) * 9
+        return (None,) * 10
     return (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar, liquid.lint, liquid.counts,
-            liquid.wall_bridge, liquid.wall_event)
+            liquid.wall_bridge, liquid.wall_event, liquid.wall_liquid)
 
 
 @overload(liquid_arrays, jit_options={"cache": True})
 def _liquid_arrays(NL, liquid):
     if isinstance(liquid, types.NoneType):
-        return lambda NL, liquid: (None, None, None, None, None, None, None, None, None)
+        return lambda NL, liquid: (None, None, None, None, None, None, None, None, None, None)
     return lambda NL, liquid: (NL.bridge, NL.event, liquid.found, liquid.pending, liquid.lpar, liquid.lint,
-                               liquid.counts, liquid.wall_bridge, liquid.wall_event)
+                               liquid.counts, liquid.wall_bridge, liquid.wall_event, liquid.wall_liquid)
 
 # lpar (VISCOSITY [Pa s], 0: no viscous force; VISCOUS_MIN_GAP [m] and VISCOUS_MIN_GAP_RATIO [1]: the smallest
 # gap of the viscous force, s_min = max(VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO R_eff), wetdem.bridge_law)
-# WALL_OFFER [m^3]: what a film or reservoir wall puts into each new bridge
 (GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF, VISCOSITY,
- VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO, WALL_OFFER) = range(14)
-N_LPAR = 14
-# lint (VISCOUS_GAP_RULE: dialects.VISCOUS_GAP_RULES; VISCOUS_LEVER: dialects.VISCOUS_LEVERS; WALL_LIQUID:
-# liquid_rules.WALL_LIQUIDS)
+ VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO) = range(13)
+N_LPAR = 13
+# lint (VISCOUS_GAP_RULE: dialects.VISCOUS_GAP_RULES; VISCOUS_LEVER: dialects.VISCOUS_LEVERS)
 (MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE, EVENT_ORDER,
- FORCE_AT_FORMATION, PARTICLE_CONSERVE, VISCOUS_GAP_RULE, VISCOUS_LEVER, WALL_LIQUID) = range(15)
-N_LINT = 15
+ FORCE_AT_FORMATION, PARTICLE_CONSERVE, VISCOUS_GAP_RULE, VISCOUS_LEVER) = range(14)
+N_LINT = 14
 
 FIXED, MIGRATION = 1, 2
 FORM, BREAK = 1, 2
@@ -143,8 +144,6 @@ def make_liquid(scene, radii, carrier, n_chunks, n_walls):
         lpar[VISCOUS_MIN_GAP] = table["viscous_min_gap"]
     lint[VISCOUS_GAP_RULE] = VISCOUS_GAP_RULES[dialect.viscous_gap_rule]
     lint[VISCOUS_LEVER] = VISCOUS_LEVERS[dialect.viscous_lever]
-    lint[WALL_LIQUID] = WALL_LIQUIDS[table["walls"]]
-    lpar[WALL_OFFER] = table["wall_offer"] or 0.0
     n = len(radii)
     film = np.zeros(n)
     dry = np.zeros(n, np.int32)
@@ -153,13 +152,17 @@ def make_liquid(scene, radii, carrier, n_chunks, n_walls):
         if table["rough_walls"] == "dry":
             dry[:] = carrier >= 0
             film[dry == 1] = 0.0
-    walls = n_walls if table["walls"] != "none" else 0
+    _, kinds, films, offers = wall_liquids(scene)       # one each per wall
+    walls = n_walls if any(kind != "none" for kind in kinds) else 0
+    kinds, films, offers = kinds[:walls], films[:walls], offers[:walls]
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
                   found=np.zeros((n_chunks, listed, 2), np.int64), pending=np.zeros(n, np.int64),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   dry=dry, wall_bridge=np.zeros((n, walls)),
-                  wall_store=np.full(walls, table["wall_film"] if table["walls"] == "film" else 0.0),
+                  wall_liquid=np.array([WALL_LIQUIDS[kind] for kind in kinds], np.int64),
+                  wall_offer=np.array(offers, float),
+                  wall_store=np.array(films, float),
                   wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
 
@@ -595,15 +598,15 @@ WALL_FILM, WALL_RESERVOIR = WALL_LIQUIDS["film"], WALL_LIQUIDS["reservoir"]
 
 @njit(cache=True)
 def _wall_events(radius, liquid):
-    """Particle-wall bridges, serially in particle and wall order. Formation: the particle offers its film
-    above V_min; a film wall adds WALL_OFFER from its store (at most what it holds), a reservoir wall
-    WALL_OFFER; both parts scaled down together to the cap V_max. Rupture: a dry wall's bridge goes back
-    whole to the particle; a film or reservoir wall takes half back into its store. Fixed mode: V_b on
-    formation, removed at rupture. Every operation moves volume between the film, the bridge and the store."""
+    """Particle-wall bridges, serially in particle and wall order, by each wall's liquid. Formation: the
+    particle offers its film above V_min; a film wall adds its offer from its store (at most what it holds),
+    a reservoir wall its offer; both parts scaled down together to the cap V_max. Rupture: a dry wall's
+    bridge goes back whole to the particle; a film or reservoir wall takes half back into its store. Fixed
+    mode: V_b on formation, removed at rupture. Every operation moves volume between the film, the bridge
+    and the store. (A "none" wall never flags an event.)"""
     film, lpar, store = liquid.film, liquid.lpar, liquid.wall_store
     fixed = liquid.lint[MODE] == FIXED
-    walled = liquid.lint[WALL_LIQUID] == WALL_FILM or liquid.lint[WALL_LIQUID] == WALL_RESERVOIR
-    reservoir = liquid.lint[WALL_LIQUID] == WALL_RESERVOIR
+    wall_liquid, wall_offer = liquid.wall_liquid, liquid.wall_offer
     wall_bridge, wall_event = liquid.wall_bridge, liquid.wall_event
     for i in range(wall_bridge.shape[0]):
         for w in range(wall_bridge.shape[1]):
@@ -611,6 +614,7 @@ def _wall_events(radius, liquid):
             if e == 0:
                 continue
             wall_event[i, w] = 0
+            walled = wall_liquid[w] == WALL_FILM or wall_liquid[w] == WALL_RESERVOIR
             if e == FORM:
                 if fixed:
                     wall_bridge[i, w] = lpar[FIXED_VOLUME]
@@ -618,7 +622,8 @@ def _wall_events(radius, liquid):
                 o = max(film[i] - lpar[V_MIN], 0.0)
                 ow = 0.0
                 if walled:
-                    ow = lpar[WALL_OFFER] if reservoir else min(lpar[WALL_OFFER], max(store[w], 0.0))
+                    offer = wall_offer[w]
+                    ow = offer if wall_liquid[w] == WALL_RESERVOIR else min(offer, max(store[w], 0.0))
                 cap = _bridge_cap(lpar, radius[i], radius[i])
                 if o + ow > cap:
                     if ow == 0.0:

@@ -13,7 +13,7 @@ import math
 import numbers
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -39,6 +39,7 @@ class Key:
     auto: bool = False                # the string "auto" is accepted
     required: bool = False
     modes: tuple = ()                 # [liquid]: the liquid.mode values in which the key acts (empty: all)
+    each: bool = False                # also a list, one value per analytic wall (wall order: wall_tables)
 
 
 @dataclass(frozen=True)
@@ -168,21 +169,25 @@ SCHEMA = Table({
                                  "gave at formation and pushed in since) instead of half (YADE's "
                                  "LiqControl.particleconserve); with to-films, to-bridges, fill-deficits",
                                  default=False, modes=("migration",)),
-        "walls": Key("choice", doc="liquid of the analytic walls: none (no particle-wall bridges); dry (bridges fed "
-                     "by the particle's film alone and returned whole to it; fixed mode: V_b); film (each wall holds a "
-                     "film store, liquid.wall_film at start, that puts wall_offer into each new bridge while it lasts "
-                     "and takes half of a ruptured bridge back); reservoir (as film, with a store that never runs "
-                     "out: it holds the net liquid the walls took, negative when they gave)", default="none",
-                     choices=tuple(WALL_LIQUIDS), modes=WET),
+        "walls": Key("choice", doc="liquid of the analytic walls, one name for all or a list with one per wall "
+                     "(wall order: box faces x-, x+, y-, y+, z-, z+ that are not periodic, or the split-bottom "
+                     "cell's disc, ring, inner, outer; then [[walls]]): none (no particle-wall bridges); dry "
+                     "(bridges fed by the particle's film alone and returned whole to it; fixed mode: V_b); film "
+                     "(the wall holds a film store, liquid.wall_film at start, that puts wall_offer into each new "
+                     "bridge while it lasts and takes half of a ruptured bridge back); reservoir (as film, with a "
+                     "store that never runs out: it holds the net liquid the wall took, negative when it gave)",
+                     default="none", choices=tuple(WALL_LIQUIDS), modes=WET, each=True),
         "rough_walls": Key("choice", doc="liquid of the rough-wall particles of a rough split-bottom cell: film "
                            "(they carry films like the grains and follow the pair rules); dry (they hold no liquid: a "
                            "bridge with one is fed by the other particle alone and gives it all back at rupture)",
                            default="film", choices=("film", "dry"), modes=("migration",)),
-        "wall_film": Key("float", "m^3", "walls = film: the liquid each analytic wall holds at start", 0.0, low=0.0,
-                         modes=("migration",)),
-        "wall_offer": Key("float", "m^3", "walls = film or reservoir: the liquid a wall puts into each bridge that "
-                          "forms on it (a film wall: at most what it holds)", positive=True, modes=("migration",)),
-        "viscosity": Key("float", "Pa s", "dynamic viscosity eta of the liquid: each particle-particle bridge adds "
+        "wall_film": Key("float", "m^3", "the liquid a film wall holds at start, one value for all walls or a list "
+                         "with one per wall (0 for the walls that are not film walls)", 0.0, low=0.0,
+                         modes=("migration",), each=True),
+        "wall_offer": Key("float", "m^3", "the liquid a film or reservoir wall puts into each bridge that forms on "
+                          "it (a film wall: at most what it holds), one value for all walls or a list with one per "
+                          "wall (0 for the walls that are neither)", low=0.0, modes=("migration",), each=True),
+        "viscosity": Key("float", "Pa s", "dynamic viscosity eta of the liquid: each bridge (particle-wall: R = r_i) adds "
                          "the lubrication forces, normal -6 pi eta R^2 v_n/s and tangential -6 pi eta R (8/15 ln(R/s) "
                          "+ 0.9588) v_t with R = r_i r_j/(r_i + r_j) (docs/liquid.md, Viscous forces); 0 = none",
                          0.0, low=0.0, modes=WET),
@@ -318,6 +323,11 @@ def _check_vec3(path, spec, v):
 
 
 def _check_value(path, spec, v):
+    if spec.each and isinstance(v, (list, tuple)):
+        if not v:
+            raise SceneError(path, "must be one value for every wall or a list with one per wall", v)
+        one = replace(spec, each=False)
+        return [_check_value(f"{path}[{i}]", one, x) for i, x in enumerate(v)]
     kind = spec.kind
     if spec.auto and v == "auto":
         return v
@@ -748,27 +758,57 @@ def check_mode_keys(table):
                              f"liquid.mode = {where}: {spec.doc}); remove it", table[name])
 
 
+def wall_liquids(scene):
+    """The liquid of each analytic wall (``wetdem.geometry.walls.wall_tables`` order) as three lists: its
+    liquid name (liquid.walls), its film at start [m^3] (liquid.wall_film) and its offer [m^3]
+    (liquid.wall_offer, 0 where not given); each key is one value for all walls or a list with one per wall
+    (SceneError naming the key when a list's length is not the number of walls)."""
+    from .geometry.walls import wall_tables
+    names = [w["name"] for w in wall_tables(scene)]
+    table = scene["liquid"]
+
+    def each(key, default):
+        value = table[key]
+        if value is None:
+            value = default
+        if not isinstance(value, list):
+            return [value] * len(names)
+        if len(value) != len(names):
+            raise SceneError(f"liquid.{key}", f"lists {len(value)} values for the scene's {len(names)} walls "
+                             f"({', '.join(names) or 'none'}): give one per wall, or one value for all", value)
+        return value
+    return names, each("walls", "none"), each("wall_film", 0.0), each("wall_offer", 0.0)
+
+
 def check_wall_liquid(scene):
-    """liquid.walls and liquid.rough_walls against the mode, the geometry and the wall keys (SceneError
-    naming the key)."""
+    """liquid.walls, wall_film, wall_offer and rough_walls against the mode, the geometry and each other, wall
+    by wall (SceneError naming the key, and the wall where the keys are lists)."""
     table, geo = scene["liquid"], scene["geometry"]
     if table["rough_walls"] == "dry" and not (geo["kind"] == "split-bottom" and geo["walls"] == "rough"):
         raise SceneError("liquid.rough_walls", "has no effect without rough-wall particles (geometry.kind = "
                          "'split-bottom' with geometry.walls = 'rough'); remove it", table["rough_walls"])
-    walls = table["walls"]
-    if walls in ("film", "reservoir"):
-        if table["mode"] != "migration":
-            raise SceneError("liquid.walls", f"'{walls}' needs films (liquid.mode = 'migration'); fixed-volume "
-                             "bridges take no liquid from a wall: use 'dry' or 'none'", walls)
-        if table["wall_offer"] is None:
-            raise SceneError("liquid.wall_offer", f"is required with liquid.walls = '{walls}': the liquid [m^3] a "
-                             "wall puts into each bridge that forms on it")
-    elif table["wall_offer"] is not None:
-        raise SceneError("liquid.wall_offer", f"has no effect with liquid.walls = '{walls}' (film or reservoir "
-                         "walls only); remove it", table["wall_offer"])
-    if walls != "film" and table["wall_film"] != 0.0:
-        raise SceneError("liquid.wall_film", f"has no effect with liquid.walls = '{walls}' (film walls only); "
-                         "remove it", table["wall_film"])
+    names, kinds, films, offers = wall_liquids(scene)
+
+    def key(name, w):
+        value = table[name]
+        return f"liquid.{name}[{w}]" if isinstance(value, list) else f"liquid.{name}"
+    for w, (name, kind, film, offer) in enumerate(zip(names, kinds, films, offers)):
+        wall = f" (wall {name})" if isinstance(table["walls"], list) else ""
+        if kind in ("film", "reservoir"):
+            if table["mode"] != "migration":
+                raise SceneError(key("walls", w), f"'{kind}'{wall} needs films (liquid.mode = 'migration'); "
+                                 "fixed-volume bridges take no liquid from a wall: use 'dry' or 'none'", kind)
+            if table["wall_offer"] is None:
+                raise SceneError("liquid.wall_offer", f"is required with liquid.walls = '{kind}'{wall}: the liquid "
+                                 "[m^3] a wall puts into each bridge that forms on it")
+            if offer <= 0.0:
+                raise SceneError(key("wall_offer", w), f"must be > 0 for a {kind} wall{wall} [m^3]", offer)
+        elif offer != 0.0:
+            raise SceneError(key("wall_offer", w), f"has no effect with liquid.walls = '{kind}'{wall} (film or "
+                             "reservoir walls only); remove it" + (" or give 0" if wall else ""), offer)
+        if kind != "film" and film != 0.0:
+            raise SceneError(key("wall_film", w), f"has no effect with liquid.walls = '{kind}'{wall} (film walls "
+                             "only); remove it" + (" or give 0" if wall else ""), film)
 
 
 #: the [liquid] keys that give the initial films in migration mode (exactly one of them)

@@ -26,10 +26,13 @@ def cell_walls(geometry, species):
     up = [0.0, 0.0, 1.0]
     common = dict(point=[0.0, 0.0, 0.0], velocity=[0.0, 0.0, 0.0], species=species, axis=up, normal=up)
     return [
-        dict(common, type="plane", angular_velocity=0.0, radius=None, inside=True, span=[0.0, r_s]),
-        dict(common, type="plane", angular_velocity=omega, radius=None, inside=True, span=[r_s, math.inf]),
-        dict(common, type="cylinder", angular_velocity=0.0, radius=r_i, inside=False, span=[0.0, math.inf]),
-        dict(common, type="cylinder", angular_velocity=omega, radius=r_o, inside=True, span=[0.0, math.inf]),
+        dict(common, name="disc", type="plane", angular_velocity=0.0, radius=None, inside=True, span=[0.0, r_s]),
+        dict(common, name="ring", type="plane", angular_velocity=omega, radius=None, inside=True,
+             span=[r_s, math.inf]),
+        dict(common, name="inner", type="cylinder", angular_velocity=0.0, radius=r_i, inside=False,
+             span=[0.0, math.inf]),
+        dict(common, name="outer", type="cylinder", angular_velocity=omega, radius=r_o, inside=True,
+             span=[0.0, math.inf]),
     ]
 
 

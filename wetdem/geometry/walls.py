@@ -143,10 +143,12 @@ def carry_with_wall(walls, w, pos, vel, omega, i, dt):
 
 
 def wall_tables(scene):
-    """The scene's walls (box faces that are not periodic, then [[walls]]) as plain dicts."""
+    """The scene's walls (box faces that are not periodic, or the split-bottom cell's four walls, then
+    [[walls]]) as plain dicts, each with a ``name`` for messages and docs: x-, x+, y-, y+, z-, z+ (box faces),
+    disc, ring, inner, outer (the cell's), walls[k]."""
     walls = []
     geo = scene["geometry"]
-    names = [s["name"] for s in scene.species]
+    names = [s["name"] for s in (scene["species"] or [scene["material"]])]    # a Scene or its data dict
     default_species = geo["wall_species"] or names[0]
     if geo["kind"] == "box":
         for axis in range(3):
@@ -155,14 +157,15 @@ def wall_tables(scene):
             for side, corner in ((1.0, geo["lower"]), (-1.0, geo["upper"])):
                 normal = [0.0, 0.0, 0.0]
                 normal[axis] = side
-                walls.append(dict(type="plane", point=list(corner), normal=normal, velocity=[0.0] * 3,
+                walls.append(dict(name="xyz"[axis] + ("-" if side > 0 else "+"), type="plane", point=list(corner), normal=normal, velocity=[0.0] * 3,
                                   angular_velocity=0.0, species=default_species, radius=None, inside=True,
                                   axis=[0.0, 0.0, 1.0], span=[0.0, math.inf]))
     elif geo["kind"] == "split-bottom":
         from .split_bottom import cell_walls
         walls.extend(cell_walls(geo, default_species))
-    for w in scene["walls"]:
-        walls.append(dict(w, species=w["species"] or names[0], span=[w["radius_min"], w["radius_max"] or math.inf]))
+    for k, w in enumerate(scene["walls"]):
+        walls.append(dict(w, name=f"walls[{k}]", species=w["species"] or names[0],
+                          span=[w["radius_min"], w["radius_max"] or math.inf]))
     return walls
 
 
