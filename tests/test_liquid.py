@@ -184,6 +184,34 @@ def test_balance_shaken_sheared_long(dialect, rules):
     assert np.max(np.abs(totals - start)) <= 1e-12 * start
 
 
+def test_evaporation_is_first_order_and_accounted(tmp_path):
+    """liquid.evaporation_rate k: films, bridges and film-wall stores all lose volume as dV/dt = −k V while
+    bridges form and rupture, so the liquid left is L0 e^(−k t) (1e-12) and films + bridges + stores +
+    evaporated stays L0 (1e-12); a saved state carries what evaporated, and k = 0 evaporates nothing."""
+    k = 40.0        # 1/s
+    rules = {"walls": "film", "wall_film": 1e-9, "wall_offer": 1e-11, "evaporation_rate": k}
+    sim = wetdem.Simulation(shaken_wet_scene(rules=rules))
+    start = sim.liquid_balance()["total"]
+    assert sim.liquid_balance()["evaporated"] == 0.0
+    totals = shake(sim, 10000)
+    balance = sim.liquid_balance()
+    formed, ruptured = sim.liquid.tally
+    assert formed > 100 and ruptured > 50
+    assert np.max(np.abs(totals - start)) <= 1e-12 * start
+    left = balance["film"] + balance["bridge"] + balance["wall"]
+    assert left == pytest.approx(start * math.exp(-k * sim.step_count * sim.dt), rel=1e-12)
+    assert balance["evaporated"] == pytest.approx(start - left, rel=1e-12) and balance["evaporated"] > 0.5 * start
+    from wetdem.io.state_file import save_state
+    path = str(tmp_path / "state.npz")
+    save_state(path, sim)
+    again = wetdem.Simulation(dict(shaken_wet_scene(rules=rules), particles={"start": path}))
+    assert again.liquid.evaporated[0] == sim.liquid.evaporated[0]
+    assert again.liquid_balance()["total"] == pytest.approx(start, rel=1e-12)
+    still = wetdem.Simulation(shaken_wet_scene())
+    shake(still, 500)
+    assert still.liquid_balance()["evaporated"] == 0.0
+
+
 def test_particles_without_film():
     sim = wetdem.Simulation(shaken_wet_scene())
     films = sim.particles.film_volumes

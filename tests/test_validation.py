@@ -342,6 +342,7 @@ KEYS_WITHOUT_EFFECT = [
     ("fixed", {"bridge_volume": 1e-11, "max_bridge_volume": 4e-11}, "liquid.max_bridge_volume", "V_max"),
     ("fixed", {"bridge_volume": 1e-11, "min_film_volume": 1e-13}, "liquid.min_film_volume", "V_min"),
     ("fixed", {"bridge_volume": 1e-11, "rupture_rule": "to-films"}, "liquid.rupture_rule", "'migration'"),
+    ("fixed", {"bridge_volume": 1e-11, "evaporation_rate": 1.0}, "liquid.evaporation_rate", "dV/dt = -k V"),
     ("none", {"bridge_volume": 1e-11}, "liquid.bridge_volume", "'fixed'"),
     ("none", {"film_volume": 1e-11}, "liquid.film_volume", "'migration'"),
     ("none", {"model": "rabinovich"}, "liquid.model", "'fixed' or 'migration'"),
@@ -386,6 +387,7 @@ WALL_LIQUID_ERRORS = [
     ({"mode": "fixed", "bridge_volume": 1e-11, "walls": ["dry"] * 5 + ["film"]}, "liquid.walls[5]", "needs films"),
     ({"mode": "migration", "walls": ["dry", "wet"]}, "liquid.walls[1]", "must be one of"),
     ({"mode": "migration", "walls": []}, "liquid.walls", "one per wall"),
+    ({"mode": "migration", "evaporation_rate": -1.0}, "liquid.evaporation_rate", "must be >= 0"),
     ({"mode": "migration", "rough_walls": "dry"}, "liquid.rough_walls", "without rough-wall particles"),
 ]
 

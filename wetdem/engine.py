@@ -20,7 +20,7 @@ from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .capillary_laws import effective_radius
-from .liquid import BREAK, FORM, VISCOSITY, event_pass, flag_event, liquid_arrays
+from .liquid import BREAK, EVAPORATION, FORM, VISCOSITY, evaporate, event_pass, flag_event, liquid_arrays
 from .liquid_rules import WALL_LIQUIDS
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
@@ -676,6 +676,8 @@ def run_chunk(n_steps, pending, P, F, NL, NS, grid, S, T, params, counters, max_
             if status != OK:
                 return step, status
         forces_and_events(P, F, NL, T, params, walls, periodic, liquid)
+        if liquid is not None and liquid.lpar[EVAPORATION] > 0.0:
+            evaporate(NL, liquid, params[DT])
         if step + 1 < n_steps:      # this step's closing half kick, the next step's opening one and its drift
             kick(P, F, params, 2, True, max_disp2, walls)
         else:

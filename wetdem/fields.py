@@ -1015,7 +1015,7 @@ class FieldRecorder:
         self._last = sim.step_count
         self.times.append(sim.time)
         balance = sim.liquid_balance()
-        self.liquid_total += balance["total"] - balance["wall"]      # what lies on the particles
+        self.liquid_total += balance["film"] + balance["bridge"]      # what lies on the particles
         if sim.wet:
             fixed = sim.P.inv_mass == 0
             if fixed.any():

@@ -42,7 +42,6 @@ from numba.extending import overload
 from . import capillary_laws
 from .dialects import VISCOUS_GAP_RULES, VISCOUS_LEVERS, resolved_switches
 from .errors import SceneError
-from .scene import wall_liquids
 from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
 
 Liquid = namedtuple("Liquid", [
@@ -65,6 +64,7 @@ Liquid = namedtuple("Liquid", [
     "slots_k",       # (64,) int64 scratch: the bridges of one particle
     "slots_room",    # (64,) m^3 scratch: their room to V_max
     "tally",         # (2,) int64: bridges formed, bridges ruptured since the start
+    "evaporated",    # (1,) m^3, the liquid evaporated since the start (liquid.evaporation_rate > 0)
 ])
 
 
@@ -87,9 +87,10 @@ def _liquid_arrays(NL, liquid):
 
 # lpar (VISCOSITY [Pa s], 0: no viscous force; VISCOUS_MIN_GAP [m] and VISCOUS_MIN_GAP_RATIO [1]: the smallest
 # gap of the viscous force, s_min = max(VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO R_eff), wetdem.bridge_law)
+# EVAPORATION [1/s]: the evaporation rate k (0: none)
 (GAMMA, THETA, FIXED_VOLUME, V_MAX, V_MIN, CHI, CAP_RATIO, FILM_FRACTION, V_MAX_FACTOR, CONTACT_COEFF, VISCOSITY,
- VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO) = range(13)
-N_LPAR = 13
+ VISCOUS_MIN_GAP, VISCOUS_MIN_GAP_RATIO, EVAPORATION) = range(14)
+N_LPAR = 14
 # lint (VISCOUS_GAP_RULE: dialects.VISCOUS_GAP_RULES; VISCOUS_LEVER: dialects.VISCOUS_LEVERS)
 (MODE, MODEL, OVERLAP, CONVENTION, RUPTURE, FORMATION, ORDER, RUPTURE_RULE, SOULIE_EFFECTIVE, EVENT_ORDER,
  FORCE_AT_FORMATION, PARTICLE_CONSERVE, VISCOUS_GAP_RULE, VISCOUS_LEVER) = range(14)
@@ -102,10 +103,11 @@ FORM, BREAK = 1, 2
 EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
-def make_liquid(scene, radii, carrier, n_chunks, n_walls):
+def make_liquid(scene, radii, carrier, n_chunks, walls):
     """Liquid arrays for a wet scene (films from film_volume, water_content, film_volumes or film_file, in the
     user's particle order as ``radii`` and ``carrier``, the wall that carries each particle or -1), or None
-    when dry. With liquid.rough_walls = "dry" the rough-wall particles (carrier >= 0) hold no film."""
+    when dry. ``walls``: each analytic wall's liquid name, film at start and offer (wetdem.scene.wall_liquids).
+    With liquid.rough_walls = "dry" the rough-wall particles (carrier >= 0) hold no film."""
     table = scene["liquid"]
     if table["mode"] == "none":
         return None
@@ -144,6 +146,7 @@ def make_liquid(scene, radii, carrier, n_chunks, n_walls):
         lpar[VISCOUS_MIN_GAP] = table["viscous_min_gap"]
     lint[VISCOUS_GAP_RULE] = VISCOUS_GAP_RULES[dialect.viscous_gap_rule]
     lint[VISCOUS_LEVER] = VISCOUS_LEVERS[dialect.viscous_lever]
+    lpar[EVAPORATION] = table["evaporation_rate"]
     n = len(radii)
     film = np.zeros(n)
     dry = np.zeros(n, np.int32)
@@ -152,8 +155,8 @@ def make_liquid(scene, radii, carrier, n_chunks, n_walls):
         if table["rough_walls"] == "dry":
             dry[:] = carrier >= 0
             film[dry == 1] = 0.0
-    _, kinds, films, offers = wall_liquids(scene)       # one each per wall
-    walls = n_walls if any(kind != "none" for kind in kinds) else 0
+    _, kinds, films, offers = walls
+    walls = len(kinds) if any(kind != "none" for kind in kinds) else 0
     kinds, films, offers = kinds[:walls], films[:walls], offers[:walls]
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
@@ -164,7 +167,8 @@ def make_liquid(scene, radii, carrier, n_chunks, n_walls):
                   wall_offer=np.array(offers, float),
                   wall_store=np.array(films, float),
                   wall_event=np.zeros((n, walls), np.uint8),
-                  slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64))
+                  slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64),
+                  evaporated=np.zeros(1))
 
 
 def read_film_file(path, key="liquid.film_file"):
@@ -645,3 +649,43 @@ def _wall_events(radius, liquid):
                     else:
                         film[i] += volume
                 wall_bridge[i, w] = 0.0
+
+
+@njit(cache=True)
+def evaporate(NL, liquid, dt):
+    """One step of evaporation at the rate k = liquid.evaporation_rate [1/s] (called only when k > 0):
+    dV/dt = −k V for every film, bridge (with its shares) and film-wall store, integrated exactly over the
+    step, V → V e^{−k dt}. Every volume of the liquid scales by the same factor, so each rule that relates
+    them (caps, shares, the cap-share fractions) holds as before. What is lost goes to liquid.evaporated,
+    serially in array order (the same bits for a given thread count), so films + bridges + stores +
+    evaporated stays constant to round-off."""
+    keep = math.exp(-liquid.lpar[EVAPORATION] * dt)
+    lost = 0.0
+    film = liquid.film
+    for i in range(film.shape[0]):
+        v = film[i]
+        if v > 0.0:
+            film[i] = v * keep
+            lost += v - film[i]
+    bridge, share = NL.bridge, NL.share
+    for k in range(NL.start[-1]):
+        v = bridge[k]
+        if v > 0.0:
+            bridge[k] = v * keep
+            lost += v - bridge[k]
+            share[k, 0] *= keep
+            share[k, 1] *= keep
+    wall_bridge = liquid.wall_bridge
+    for i in range(wall_bridge.shape[0]):
+        for w in range(wall_bridge.shape[1]):
+            v = wall_bridge[i, w]
+            if v > 0.0:
+                wall_bridge[i, w] = v * keep
+                lost += v - wall_bridge[i, w]
+    store = liquid.wall_store
+    for w in range(store.shape[0]):
+        v = store[w]
+        if liquid.wall_liquid[w] == WALL_FILM and v > 0.0:
+            store[w] = v * keep
+            lost += v - store[w]
+    liquid.evaporated[0] += lost

@@ -191,6 +191,10 @@ SCHEMA = Table({
                          "the lubrication forces, normal -6 pi eta R^2 v_n/s and tangential -6 pi eta R (8/15 ln(R/s) "
                          "+ 0.9588) v_t with R = r_i r_j/(r_i + r_j) (docs/liquid.md, Viscous forces); 0 = none",
                          0.0, low=0.0, modes=WET),
+        "evaporation_rate": Key("float", "1/s", "evaporation rate k: every film, bridge and film-wall store loses "
+                                "volume as dV/dt = -k V (V e^(-k dt) per step), and the balance counts the "
+                                "evaporated liquid (docs/liquid.md, Evaporation); 0 = none", 0.0, low=0.0,
+                                modes=("migration",)),
         "viscous_min_gap": Key("float", "m", "smallest gap s_min of the viscous forces: below it and while touching "
                                "they take their value at s_min (the mercurydpm dialect: none there); auto = the "
                                "dialect's ratio times R of each pair (wetdem: 0.001 R)", "auto", positive=True,

@@ -17,7 +17,7 @@ from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
 from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid
 from .guard import finite_or_raise
-from .scene import Scene, check_duration, load_scene
+from .scene import Scene, check_duration, load_scene, wall_liquids
 from .species import pair_tables, shortest_contact_time
 from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
 from .threads import choose_threads
@@ -279,7 +279,7 @@ class Simulation:
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list), chunks)
         capacity = 8 * n + 64
-        self.liquid = make_liquid(self.scene, radii, carrier, chunks, len(self.wall_list))
+        self.liquid = make_liquid(self.scene, radii, carrier, chunks, wall_liquids(self.scene))
         self.wet = self.liquid is not None
         self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
         self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
@@ -585,13 +585,15 @@ class Simulation:
 
     def liquid_balance(self):
         """Liquid in films, in bridges (particle-particle and particle-wall), in the wall stores (film walls;
-        reservoir walls: the net liquid they took, negative when they gave) and in total [m³]."""
+        reservoir walls: the net liquid they took, negative when they gave), evaporated since the start
+        (liquid.evaporation_rate) and in total [m³]: the total is constant to round-off."""
         if not self.wet:
-            return {"film": 0.0, "bridge": 0.0, "wall": 0.0, "total": 0.0}
+            return {"film": 0.0, "bridge": 0.0, "wall": 0.0, "evaporated": 0.0, "total": 0.0}
         film = float(self.liquid.film.sum())
         bridge = float(self.NL.bridge[:self.NL.start[-1]].sum() + self.liquid.wall_bridge.sum())
         wall = float(self.liquid.wall_store.sum())
-        return {"film": film, "bridge": bridge, "wall": wall, "total": film + bridge + wall}
+        gone = float(self.liquid.evaporated[0])
+        return {"film": film, "bridge": bridge, "wall": wall, "evaporated": gone, "total": film + bridge + wall + gone}
 
     def _pair_rows(self, selected):
         n_pairs = self.NL.start[-1]

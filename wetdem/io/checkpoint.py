@@ -35,7 +35,8 @@ FORMAT = "wetdem-checkpoint"
 VERSION = 3                 # the field recorder holds the stress and fabric channels and its time windows
 
 # derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
-_SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending", "wall_liquid", "wall_offer"), "F": ("rows",)}
+_SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending", "wall_liquid", "wall_offer",
+                     "evaporated"), "F": ("rows",)}
 
 
 def _groups(sim):

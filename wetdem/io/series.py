@@ -11,7 +11,8 @@ COLUMNS = {
     "liquid_bridge": ("m3", "liquid volume held in capillary bridges"),
     "liquid_wall": ("m3", "liquid held by the analytic walls (liquid.walls = film; reservoir: the net liquid the "
                     "walls took, negative when they gave)"),
-    "liquid_total": ("m3", "total liquid volume (films + bridges + walls)"),
+    "liquid_evaporated": ("m3", "liquid evaporated since the simulation began (liquid.evaporation_rate)"),
+    "liquid_total": ("m3", "total liquid volume (films + bridges + walls + evaporated): constant"),
     "n_contacts": ("1", "touching particle-particle pairs"),
     "n_wall_contacts": ("1", "touching particle-wall pairs"),
     "n_bridges": ("1", "capillary bridges (touching or stretched)"),
@@ -46,6 +47,7 @@ class SeriesRecorder:
         self.rows["liquid_film"].append(balance["film"])
         self.rows["liquid_bridge"].append(balance["bridge"])
         self.rows["liquid_wall"].append(balance["wall"])
+        self.rows["liquid_evaporated"].append(balance["evaporated"])
         self.rows["liquid_total"].append(balance["total"])
         self.rows["n_contacts"].append(sim.n_contacts())
         self.rows["n_wall_contacts"].append(sim.n_wall_contacts())
@@ -57,6 +59,12 @@ class SeriesRecorder:
         self.rows["neighbor_builds"].append(sim.neighbor_builds)
         self.rows["n_outside"].append(0 if self.guard is None else self.guard.n_outside)
         self.rows["liquid_outside"].append(0.0 if self.guard is None else self.guard.liquid_outside)
+
+    def __setstate__(self, state):
+        """A recorder pickled in a checkpoint before a column was added: that run had none of it (zeros)."""
+        self.__dict__.update(state)
+        for name in COLUMNS:
+            self.rows.setdefault(name, [0.0] * len(self.time))
 
     def dataset(self, scene_toml=""):
         data = {}

@@ -36,6 +36,7 @@ ARRAYS = {
     "wall_xi": (("n", None, 3), "f", False),
     "wall_bridge": (("n", None), "f", False),
     "wall_store": ((None,), "f", False),
+    "evaporated": ((1,), "f", False),
 }
 NON_NEGATIVE = ("film_volumes", "pair_bridge", "pair_share", "wall_bridge")
 
@@ -124,6 +125,8 @@ def state_arrays(sim):
     if sim.wet:
         arrays["wall_bridge"] = sim.liquid.wall_bridge[order]
         arrays["wall_store"] = sim.liquid.wall_store
+        if sim.liquid.evaporated[0] != 0.0:
+            arrays["evaporated"] = sim.liquid.evaporated
     return arrays
 
 
@@ -205,6 +208,8 @@ def restore_history(sim, state):
                                      "liquid, but this scene has liquid.walls = "
                                      f"'{sim.scene['liquid']['walls']}' with {len(sim.liquid.wall_store)} wall "
                                      "stores; refusing to drop it")
+            if "evaporated" in state:                    # ... and what evaporated before (the balance's)
+                sim.liquid.evaporated[:] = state["evaporated"]
         if "wall_bridge" in state and state["wall_bridge"].shape == sim.liquid.wall_bridge.shape:
             sim.liquid.wall_bridge[:] = state["wall_bridge"]
     elif np.any(bridge > 0):
