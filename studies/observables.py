@@ -4,6 +4,8 @@ in the band, bridges per grain, the water content in and outside the band away f
 liquid moved per grain per unit strain, and the liquid balance.
 
     sys.path.insert(0, "studies"); from observables import load_runs, OBSERVABLES
+
+and the statistics over seeds the figure scripts share: ``mean_se``, ``fmt`` and ``markdown_table``.
 """
 import math
 import os
@@ -34,6 +36,9 @@ OBSERVABLES = {
     "ruptures_per_strain": ("ruptures per grain per unit strain", "1", 1.0, "wet"),
     "liquid_moved_per_strain": ("liquid moved per grain per unit strain", "nl", 1e12, "wet"),
     "liquid_drift": ("liquid balance |dV|/V", "1", 1.0, "migration"),
+    "strain_band": ("strain in the band, whole run", "1", 1.0, None),
+    "cohesion_band": ("cohesion number -p_cap/p_contact band", "1", 1.0, "wet"),
+    "depletion_end": ("water band - outside, away from walls, last quarter", "%", 100.0, "wet"),
 }
 
 def condition(ds):
@@ -53,6 +58,20 @@ def interior(nr, nz):
 def zone_mean(field, weight, mask):
     w = np.where(mask & np.isfinite(field), weight, 0.0)
     return float(np.sum(np.nan_to_num(field) * w) / np.sum(w)) if np.sum(w) > 0 else math.nan
+
+
+def water_windows(ds, band, outside, weight, inner):
+    """The water content per time window (liquid over solid volume, each bin weighted by its solid volume
+    over the fields window) in the band and outside it, away from the walls, their difference, and the
+    windows' strain in the band (window centre × the band's shear rate): a dict of arrays."""
+    wc = np.nan_to_num(ds["water_content_window"].transpose("time_window", "r", "z").values)
+    out = {}
+    for zone, mask in (("band", band & inner), ("outside", outside & inner)):
+        w = weight * mask
+        out[zone] = (wc * w[None]).sum(axis=(1, 2)) / w.sum()
+    out["difference"] = out["band"] - out["outside"]
+    out["time"] = ds["time_window"].values
+    return out
 
 
 def observables(folder):
@@ -78,6 +97,7 @@ def observables(folder):
     out["mu_band"] = zone_mean(field["friction_coefficient"], weight, band)
     rate = zone_mean(field["shear_rate"], weight, band)
     out["strain_rate_band"] = rate
+    out["strain_band"] = rate * float(ds["simulated_time"])      # the fields window's rate over the whole run
     start, end = (float(v) for v in re.match(r"([0-9.eE+-]+) s to ([0-9.eE+-]+) s", ds.attrs["averaging_window"]).groups())
     t = ser["time"].values
     last = (t >= start - 1e-9) & (t <= end + 1e-9)         # the series rows of the fields window
@@ -91,6 +111,15 @@ def observables(folder):
         for zone, mask in (("band", band), ("outside", outside)):
             m = mask & inner
             out[f"water_{zone}_interior"] = float(liquid[m].sum() / solid[m].sum())
+        pressure = {}
+        for part in ("capillary", "contact"):
+            sigma = ds[f"stress_{part}"].sel(tensor_component=["rr", "pp", "zz"]).mean("tensor_component")
+            pressure[part] = zone_mean(sigma.transpose("r", "z").values, weight, band)
+        out["cohesion_band"] = -pressure["capillary"] / pressure["contact"]
+        windows = water_windows(ds, band, outside, weight, inner)
+        quarter = max(1, len(windows["difference"]) // 4)
+        out["depletion_end"] = float(np.mean(windows["difference"][-quarter:]))
+        out["water_windows"] = windows
         ruptures = float(ser["bridges_ruptured"].values[last][-1] - ser["bridges_ruptured"].values[last][0])
         strain = rate * (t[last][-1] - t[last][0])
         per_bridge = float(np.mean(ser["liquid_bridge"].values[last] / np.maximum(ser["n_bridges"].values[last], 1)))
@@ -100,6 +129,7 @@ def observables(folder):
         total = ser["liquid_total"].values
         out["liquid_drift"] = float(np.max(np.abs(total - total[0])) / total[0])
     out["cost_s"] = float(ds["wall_time"])
+    out["folder"] = folder
     coords = {name: ds[name].values.item() for name in ("dialect", "steps_per_contact", "seed") if name in ds.coords}
     return out, cond, coords
 
@@ -114,3 +144,42 @@ def load_runs(root):
             continue
         runs.append(observables(folder))
     return runs
+
+
+def mean_se(values):
+    """(mean, seed standard error, n) of the finite values, element-wise for arrays (SE nan for n = 1)."""
+    v = np.asarray([x for x in values if x is not None and np.all(np.isfinite(x))], float)
+    if len(v) == 0:
+        return math.nan, math.nan, 0
+    se = v.std(axis=0, ddof=1) / math.sqrt(len(v)) if len(v) > 1 else np.full(v.shape[1:], math.nan)
+    return v.mean(axis=0), se, len(v)
+
+
+def fmt(mean, se, n, scale, digits=3):
+    """'mean ± SE (n)' (no ± for one seed, '–' for none), scaled by ``scale``."""
+    if n == 0:
+        return "–"
+    text = f"{mean * scale:.{digits}g}"
+    return text + (f" ± {se * scale:.2g}" if n > 1 else "") + f" ({n})"
+
+
+def applies(name, cond):
+    """Whether OBSERVABLES[name] applies to a condition label ('dry', 'fixed …', 'migration …')."""
+    which = OBSERVABLES[name][3]
+    return not (which == "wet" and cond == "dry" or which == "migration" and not cond.startswith("migration"))
+
+
+def markdown_table(groups):
+    """One row per observable, one column per group (label → list of observables dicts of its seeds,
+    the label starting with the condition), mean ± SE (n seeds), and the wall time per run."""
+    labels = list(groups)
+    lines = ["| observable | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 1)]
+    for name, (label, unit, scale, _) in OBSERVABLES.items():
+        if not any(name in obs for runs in groups.values() for obs in runs):
+            continue
+        cells = [fmt(*mean_se([obs.get(name) for obs in groups[g]]), scale) if applies(name, g) else ""
+                 for g in labels]
+        lines.append(f"| {label} [{unit}] | " + " | ".join(cells) + " |")
+    cost = [fmt(*mean_se([obs["cost_s"] / 60 for obs in groups[g]]), 1.0, 2) for g in labels]
+    lines.append("| wall time per run [min] | " + " | ".join(cost) + " |")
+    return "\n".join(lines)

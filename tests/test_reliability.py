@@ -333,6 +333,10 @@ def _bad_values(spec):
         out = [[True], [1, 0, 0], "x"]
     elif kind == "floats":
         out = [[], "x", ["a"], [float("nan")]]
+    elif kind == "ints":
+        out = ["x", 3, [1.5], ["a"], [True]]
+        if spec.low is not None:
+            out.append([int(spec.low) - 1])
     elif kind == "vec3s":
         out = [[], "x", [[1.0, 2.0]], [["a", 0.0, 0.0]]]
     elif kind == "strs":
