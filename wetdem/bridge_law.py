@@ -104,9 +104,15 @@ def viscous_force(ri, rj, d0, d1, d2, u0, u1, u2, wi0, wi1, wi2, wj0, wj1, wj2, 
     aj = rj + 0.5 * gap
     if law.radius_lever and gap >= 0.0:
         ai, aj = ri, rj
-    s0 = ai * wi0 + aj * wj0
-    s1 = ai * wi1 + aj * wj1
-    s2 = ai * wi2 + aj * wj2
+    F0, F1, F2, m0, m1, m2 = _viscous_at(cn, ct, u0, u1, u2, ai * wi0 + aj * wj0, ai * wi1 + aj * wj1,
+                                         ai * wi2 + aj * wj2, n0, n1, n2)
+    return F0, F1, F2, m0, m1, m2, ai, aj
+
+
+@njit(cache=True, inline="always")
+def _viscous_at(cn, ct, u0, u1, u2, s0, s1, s2, n0, n1, n2):
+    """The viscous force −c_n v_n n̂ − c_t v_t [N] and m = n̂ × F_t for the relative velocity at the lever
+    points v_c = u − s × n̂ (s = a_i ω_i + a_j ω_j, the levers' spins)."""
     c0 = u0 - (s1 * n2 - s2 * n1)
     c1 = u1 - (s2 * n0 - s0 * n2)
     c2 = u2 - (s0 * n1 - s1 * n0)
@@ -115,8 +121,7 @@ def viscous_force(ri, rj, d0, d1, d2, u0, u1, u2, wi0, wi1, wi2, wj0, wj1, wj2, 
     t1 = -ct * (c1 - vn * n1)
     t2 = -ct * (c2 - vn * n2)
     fn = -cn * vn
-    return (fn * n0 + t0, fn * n1 + t1, fn * n2 + t2, n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0,
-            ai, aj)
+    return fn * n0 + t0, fn * n1 + t1, fn * n2 + t2, n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0
 
 
 @njit(cache=True, inline="always")
@@ -134,15 +139,8 @@ def viscous_wall_force(ri, dist, n0, n1, n2, u0, u1, u2, w0, w1, w2, law):
     a = ri + 0.5 * gap
     if law.radius_lever and gap >= 0.0:
         a = ri
-    c0 = u0 - a * (w1 * n2 - w2 * n1)
-    c1 = u1 - a * (w2 * n0 - w0 * n2)
-    c2 = u2 - a * (w0 * n1 - w1 * n0)
-    vn = c0 * n0 + c1 * n1 + c2 * n2
-    t0 = -ct * (c0 - vn * n0)
-    t1 = -ct * (c1 - vn * n1)
-    t2 = -ct * (c2 - vn * n2)
-    fn = -cn * vn
-    return fn * n0 + t0, fn * n1 + t1, fn * n2 + t2, n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0, a
+    F0, F1, F2, m0, m1, m2 = _viscous_at(cn, ct, u0, u1, u2, a * w0, a * w1, a * w2, n0, n1, n2)
+    return F0, F1, F2, m0, m1, m2, a
 
 
 @njit(cache=True, inline="always")
