@@ -7,10 +7,10 @@ seed standard error.
 Writes studies/wetting/figures/*.png and numbers.md (the tables quoted in docs/studies.md): every
 observable of studies/observables.py per condition as mean ± standard error (n seeds); the liquid
 depletion of the band (band minus outside, away from the walls) against strain and at the end of the runs
-in units of its standard error; the surface velocity profiles, R_c and W, mu_eff and the cohesion number
-against bridge volume.
+in units of its standard error (depletion.png); the surface velocity profiles (surface_profiles.png),
+P(Z) in and outside the band (contact_number.png), and R_c, W, mu_eff and the cohesion number against
+bridge volume (against_volume.png).
 """
-import math
 import os
 import sys
 
@@ -19,18 +19,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import xarray as xr
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from observables import OBSERVABLES, fmt, load_runs, markdown_table, mean_se  # noqa: E402
-
-from wetdem.analysis import erf_profile  # noqa: E402
+from observables import OBSERVABLES, load_runs, markdown_table, mean_se  # noqa: E402
+from seed_figures import DPI, contact_numbers, depletion, surface_profiles  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "..", "results")
 DEFAULT = [os.path.join(RESULTS, "wetting"), os.path.join(RESULTS, "wetting-dry-walls")]
 FIG = os.path.join(HERE, "figures")
-DPI = 90
 
 
 def groups(folders):
@@ -57,64 +54,6 @@ def _order(cond):
 
 def volume_of(cond):
     return 0.0 if cond == "dry" else float(cond.split()[1])
-
-
-def depletion(table):
-    """The band-minus-outside water content (away from the walls) against strain, mean ± SE over seeds, and
-    a line per wet condition: its end value (last quarter of the windows) in standard errors."""
-    wet = {c: runs for c, runs in table.items() if c != "dry"}
-    lines = []
-    if not wet:
-        return lines
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(wet), 1)))
-    for (cond, runs), color in zip(wet.items(), colors):
-        windows = [obs["water_windows"] for obs in runs]
-        strain = np.mean([w["time"] * obs["strain_rate_band"] for w, obs in zip(windows, runs)], axis=0)
-        mean, se, n = mean_se([w["difference"] for w in windows])
-        style = "s--" if cond.startswith("migration") else "o-"
-        ax.errorbar(strain, 100 * mean, yerr=None if n < 2 else 100 * se, fmt=style, ms=3, lw=1, capsize=2,
-                    color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
-        end, end_se, n_end = mean_se([obs["depletion_end"] for obs in runs])
-        sigmas = abs(end) / end_se if n_end > 1 and end_se > 0 else math.nan
-        lines.append(f"- {cond}: band − outside, away from the walls, over the last quarter of the windows "
-                     f"(strain {strain[-len(strain) // 4]:.1f}–{strain[-1]:.1f}): {fmt(end, end_se, n_end, 100.0)} "
-                     f"% water content" + ("" if not np.isfinite(sigmas) else f", {sigmas:.1f} standard errors"))
-    ax.axhline(0, color="grey", lw=0.6)
-    ax.set_xlabel("strain in the band γ")
-    ax.set_ylabel("water content, band − outside [%]")
-    ax.set_title("liquid depletion of the shear band, away from the walls (mean ± SE over seeds)", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(os.path.join(FIG, "depletion.png"), dpi=DPI)
-    plt.close(fig)
-    return lines
-
-
-def surface_profiles(table):
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(table), 1)))
-    for (cond, runs), color in zip(table.items(), colors):
-        profiles = []
-        for obs in runs:
-            with xr.open_dataset(os.path.join(obs["folder"], "study.nc")) as ds:
-                r = ds["r"].values
-                profiles.append(ds["surface_omega_ratio"].values.ravel())
-        mean, se, n = mean_se(profiles)
-        ax.errorbar(r * 1e3, mean, yerr=None if n < 2 else se, fmt="o", ms=2.5, capsize=1.5, color=color,
-                    label=f"{cond} ({n})")
-        rc = mean_se([obs["surface_R_c"] for obs in runs])[0]
-        w = mean_se([obs["surface_W"] for obs in runs])[0]
-        if np.isfinite(rc):
-            ax.plot(r * 1e3, erf_profile(r, rc, w), "-", lw=0.8, color=color)
-    ax.set_xlabel("r [mm]")
-    ax.set_ylabel(r"$\omega/\Omega$ near the surface")
-    ax.set_title("surface angular velocity (mean ± SE over seeds) and the erf of the mean R_c, W", fontsize=9)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(FIG, "surface_profiles.png"), dpi=DPI)
-    plt.close(fig)
 
 
 def against_volume(table):
@@ -152,8 +91,9 @@ def main(*folders):
     if not table:
         sys.exit("no complete runs under " + ", ".join(folders or DEFAULT))
     text = markdown_table(table)
-    lines = depletion(table)
-    surface_profiles(table)
+    lines = depletion(table, FIG)
+    surface_profiles(table, FIG)
+    contact_numbers(table, FIG)
     against_volume(table)
     with open(os.path.join(FIG, "numbers.md"), "w") as fh:
         fh.write(text + "\n\n" + "\n".join(lines) + "\n")

@@ -1,0 +1,101 @@
+"""The figures of a split-bottom study over seeds that the studies share (studies/wetting,
+studies/code-comparison): each takes ``table`` (a label → the observables of its seeds, studies/observables.py)
+and the folder to write to, and draws every curve as the mean over the seeds with the seed standard error.
+"""
+import math
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+
+from observables import fmt, mean_se  # noqa: E402
+from wetdem.analysis import erf_profile  # noqa: E402
+
+DPI = 90
+
+
+def depletion(table, folder):
+    """The band-minus-outside water content (away from the walls) against strain, mean ± SE over seeds, and
+    a line per wet condition: its end value (last quarter of the windows) in standard errors."""
+    wet = {c: runs for c, runs in table.items() if not c.startswith("dry")}
+    lines = []
+    if not wet:
+        return lines
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(wet), 1)))
+    for (cond, runs), color in zip(wet.items(), colors):
+        windows = [obs["water_windows"] for obs in runs]
+        strain = np.mean([w["time"] * obs["strain_rate_band"] for w, obs in zip(windows, runs)], axis=0)
+        mean, se, n = mean_se([w["difference"] for w in windows])
+        style = "s--" if cond.startswith("migration") else "o-"
+        ax.errorbar(strain, 100 * mean, yerr=None if n < 2 else 100 * se, fmt=style, ms=3, lw=1, capsize=2,
+                    color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
+        end, end_se, n_end = mean_se([obs["depletion_end"] for obs in runs])
+        sigmas = abs(end) / end_se if n_end > 1 and end_se > 0 else math.nan
+        lines.append(f"- {cond}: band − outside, away from the walls, over the last quarter of the windows "
+                     f"(strain {strain[-len(strain) // 4]:.1f}–{strain[-1]:.1f}): {fmt(end, end_se, n_end, 100.0)} "
+                     f"% water content" + ("" if not np.isfinite(sigmas) else f", {sigmas:.1f} standard errors"))
+    ax.axhline(0, color="grey", lw=0.6)
+    ax.set_xlabel("strain in the band γ")
+    ax.set_ylabel("water content, band − outside [%]")
+    ax.set_title("liquid depletion of the shear band, away from the walls (mean ± SE over seeds)", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, "depletion.png"), dpi=DPI)
+    plt.close(fig)
+    return lines
+
+
+def surface_profiles(table, folder):
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(table), 1)))
+    for (cond, runs), color in zip(table.items(), colors):
+        profiles = []
+        for obs in runs:
+            with xr.open_dataset(os.path.join(obs["folder"], "study.nc")) as ds:
+                r = ds["r"].values
+                profiles.append(ds["surface_omega_ratio"].values.ravel())
+        mean, se, n = mean_se(profiles)
+        ax.errorbar(r * 1e3, mean, yerr=None if n < 2 else se, fmt="o", ms=2.5, capsize=1.5, color=color,
+                    label=f"{cond} ({n})")
+        rc = mean_se([obs["surface_R_c"] for obs in runs])[0]
+        w = mean_se([obs["surface_W"] for obs in runs])[0]
+        if np.isfinite(rc):
+            ax.plot(r * 1e3, erf_profile(r, rc, w), "-", lw=0.8, color=color)
+    ax.set_xlabel("r [mm]")
+    ax.set_ylabel(r"$\omega/\Omega$ near the surface")
+    ax.set_title("surface angular velocity (mean ± SE over seeds) and the erf of the mean R_c, W", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, "surface_profiles.png"), dpi=DPI)
+    plt.close(fig)
+
+
+def contact_numbers(table, folder):
+    """P(Z) in and outside the band per condition, mean ± SE over seeds (at the study's 3 rpm: the band's
+    P(Z) depends on the rate, docs/studies.md; studies/wetting/contacts has the 1 rpm runs)."""
+    fig, axes = plt.subplots(1, 2, figsize=(7.6, 3.2), sharey=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(table), 1)))
+    for ax, zone in zip(axes, ("band", "outside")):
+        for (cond, runs), color in zip(table.items(), colors):
+            probabilities = []
+            for obs in runs:
+                with xr.open_dataset(os.path.join(obs["folder"], "study.nc")) as ds:
+                    z = ds["contact_number"].values
+                    probabilities.append(ds["contact_number_probability"].sel(zone=zone).values.ravel())
+            mean, se, n = mean_se(probabilities)
+            ax.errorbar(z, mean, yerr=None if n < 2 else se, fmt="o-", ms=2.5, lw=1, capsize=1.5, color=color,
+                        label=f"{cond} ({n})")
+        ax.set_xlim(-0.5, 12.5)
+        ax.set_xlabel("contact number Z")
+        ax.set_title(("in" if zone == "band" else "outside") + " the shear band", fontsize=9)
+    axes[0].set_ylabel("P(Z)")
+    axes[1].legend(fontsize=6.5)
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, "contact_number.png"), dpi=DPI)
+    plt.close(fig)
