@@ -132,6 +132,10 @@ def test_study_end_to_end(cluster, tiny, capsys):
     assert combined and os.path.isfile(combined)
     summary = json.loads((out / "summary-tiny.json").read_text())
     assert {r["name"] for r in summary["runs"]} == set(by)
+    # what a study writes names its files relative to its folders: no path of this machine (committable)
+    for name in ("summary-tiny.json", "tiny.nc", "settle/done.json", "fixed-wetdem-20nl/scene.toml",
+                 "fixed-wetdem-20nl/series.nc", "fixed-wetdem-20nl/study.nc", "fixed-wetdem-20nl/done.json"):
+        assert str(tiny.parent).encode() not in (out / name).read_bytes(), name
 
     # the whole study moved elsewhere (another checkout): its keys name files relative to the run folders,
     # so every complete run is still complete there

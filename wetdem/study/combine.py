@@ -48,7 +48,8 @@ def combine(study, results):
                                                     combine_attrs="drop_conflicts")
     ds["mode"].attrs.update(long_name=MODE_LONG_NAME)
     ds["dialect"].attrs.update(long_name=DIALECT_LONG_NAME)
-    ds.attrs.update(title=f"wetdem study {study['name']}", study=study["name"], study_file=study["path"],
+    ds.attrs.update(title=f"wetdem study {study['name']}", study=study["name"],
+                    study_file=os.path.relpath(study["path"], study["out"]),     # relative: no machine paths
                     comment="runs combined with xarray.open_mfdataset(combine='by_coords') per mode, modes "
                             "stacked along 'mode' (NaN where a combination was not run); see docs/studies.md")
     for name in ("run", "liquid_mode_label", "scene", "liquid_total_mean", "liquid_fixed_mean", "averaging_window",
@@ -60,12 +61,16 @@ def combine(study, results):
 
 
 def write_summary(study, results, combined):
-    """OUT/summary-<name>.json: every result (cost, numbers, errors) and the combined file."""
-    with atomic_path(os.path.join(study["out"], f"summary-{study['name']}.json"), ".json") as tmp, \
-            open(tmp, "w") as fh:
-        json.dump({"study": study["name"], "combined": combined,
-                   "runs": [{k: v for k, v in r.items() if k != "traceback"} for r in results]},
-                  fh, indent=1, default=float)
+    """OUT/summary-<name>.json: every result (cost, numbers, errors) and the combined file, the files named
+    relative to OUT (so a committed summary holds no machine's paths)."""
+    out = study["out"]
+
+    def relative(path):
+        return None if path is None else os.path.relpath(path, out)
+    runs = [{k: (relative(v) if k == "start" else v) for k, v in r.items() if k != "traceback"} for r in results]
+    with atomic_path(os.path.join(out, f"summary-{study['name']}.json"), ".json") as tmp, open(tmp, "w") as fh:
+        json.dump({"study": study["name"], "combined": relative(combined), "runs": runs}, fh, indent=1,
+                  default=float)
 
 
 def format_table(results):

@@ -105,8 +105,9 @@ def settle_task(study, seed=None):
         result = {"name": name, "status": "complete", "key": key, "start": path, "wall_s": wall,
                   "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
                   "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy()}
-        _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result,
-                            "settings": setting_names(scene.settings(folder))})
+        _write_done(folder, {"name": name, "key": key, "status": "complete",
+                             "result": dict(result, start=os.path.basename(path)),   # no machine paths kept
+                             "settings": setting_names(scene.settings(folder))})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
         return failure_result(name, exc)
@@ -217,10 +218,11 @@ def _simulate(study, run, scene, folder, key):
     t1 = time.perf_counter()
     sim.run((end_step - sim.step_count) * sim.dt, observers=observers, progress=False)
     t_run = time.perf_counter() - t1
-    toml = scene.to_toml()
+    toml = scene.to_toml(relative_to=folder)       # the files it names relative to the run's folder
     write_text(os.path.join(folder, "scene.toml"), toml)
     series.write(os.path.join(folder, "series.nc"), toml)
     fields.finish(sim)
+    fields.scene_toml = toml
     ds = fields.write(os.path.join(folder, "fields.nc"))
     if scene["output"]["checkpoint"]:
         save_state(os.path.join(folder, "checkpoint.npz"), sim)
