@@ -20,7 +20,7 @@ import numpy as np
 from .capillary_laws import MODEL_IDS, RUPTURE_IDS
 from .dialects import DIALECTS, resolved_switches
 from .errors import SceneError
-from .geometry.walls import WALL_KINDS
+from .geometry.walls import WALL_KINDS, wall_tables
 from .liquid_rules import FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
 
 
@@ -763,11 +763,10 @@ def check_mode_keys(table):
 
 
 def wall_liquids(scene):
-    """The liquid of each analytic wall (``wetdem.geometry.walls.wall_tables`` order) as three lists: its
-    liquid name (liquid.walls), its film at start [m^3] (liquid.wall_film) and its offer [m^3]
+    """The analytic walls (``wetdem.geometry.walls.wall_tables`` order) as four lists: their names, their
+    liquid (liquid.walls), their film at start [m^3] (liquid.wall_film) and their offer [m^3]
     (liquid.wall_offer, 0 where not given); each key is one value for all walls or a list with one per wall
     (SceneError naming the key when a list's length is not the number of walls)."""
-    from .geometry.walls import wall_tables
     names = [w["name"] for w in wall_tables(scene)]
     table = scene["liquid"]
 
