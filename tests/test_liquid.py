@@ -187,7 +187,8 @@ def test_balance_shaken_sheared_long(dialect, rules):
 def test_evaporation_is_first_order_and_accounted(tmp_path):
     """liquid.evaporation_rate k: films, bridges and film-wall stores all lose volume as dV/dt = −k V while
     bridges form and rupture, so the liquid left is L0 e^(−k t) (1e-12) and films + bridges + stores +
-    evaporated stays L0 (1e-12); a saved state carries what evaporated, and k = 0 evaporates nothing."""
+    evaporated stays L0 (1e-12); a saved state and a checkpoint carry what evaporated, and k = 0 evaporates
+    nothing."""
     k = 40.0        # 1/s
     rules = {"walls": "film", "wall_film": 1e-9, "wall_offer": 1e-11, "evaporation_rate": k}
     sim = wetdem.Simulation(shaken_wet_scene(rules=rules))
@@ -206,6 +207,10 @@ def test_evaporation_is_first_order_and_accounted(tmp_path):
     save_state(path, sim)
     again = wetdem.Simulation(dict(shaken_wet_scene(rules=rules), particles={"start": path}))
     assert again.liquid.evaporated[0] == sim.liquid.evaporated[0]
+    from wetdem.io.checkpoint import load_checkpoint, save_checkpoint
+    save_checkpoint(str(tmp_path / "checkpoint.npz"), sim)
+    resumed = wetdem.Simulation(shaken_wet_scene(rules=rules), restart=load_checkpoint(str(tmp_path / "checkpoint.npz")))
+    assert resumed.liquid.evaporated[0] == sim.liquid.evaporated[0]
     assert again.liquid_balance()["total"] == pytest.approx(start, rel=1e-12)
     still = wetdem.Simulation(shaken_wet_scene())
     shake(still, 500)

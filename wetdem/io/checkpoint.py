@@ -34,7 +34,8 @@ from .state_file import state_arrays, validate_state, write_npz
 FORMAT = "wetdem-checkpoint"
 VERSION = 3                 # the field recorder holds the stress and fabric channels and its time windows
 
-# derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists)
+# derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists); or carried by
+# the state arrays (evaporated: restored below, absent when nothing evaporated)
 _SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending", "wall_liquid", "wall_offer",
                      "evaporated"), "F": ("rows",)}
 
@@ -165,6 +166,8 @@ def restore_checkpoint(sim, ckpt):
     else:
         set_forces(sim.F, force, torque)
     sim.counters[:] = ckpt["raw.counters"]
+    if sim.liquid is not None and "evaporated" in ckpt:      # the state's array (written only when > 0)
+        sim.liquid.evaporated[:] = ckpt["evaporated"]
     sim.step_count = int(meta["step_count"])
     sim.start_time = float(meta["start_time"])
     if meta.get("step_count_settled", -1) >= 0:
