@@ -19,7 +19,9 @@ STUDY_KEYS = {
     "sweep": {"bridge_volume", "dialect", "steps_per_contact", "set"},
     "migration": {"match", "dialect", "match_dialect", "max_bridge_volume_factor", "set"},
     "run": {"name", "mode", "set"},
+    "peers": {"seeds", "liggghts", "yade"},
 }
+PEER_CODES = ("liggghts", "yade")
 MODES = tuple(mode for mode in SCHEMA.keys["liquid"].keys["mode"].choices if mode != "none")
 DIALECT_NAMES = tuple(DIALECTS)
 THREAD_OVERRIDES = {"simulation.threads": 1, "simulation.progress": False}
@@ -180,7 +182,43 @@ def load_study(path, out=None):
         if mode is not None and mode not in MODES:
             raise SceneError(f"run[{k}].mode", "must be fixed or migration", mode)
         study["runs"].append({"name": run["name"], "mode": mode, "set": _overrides(run.get("set"), f"run[{k}].set")})
+    study["peers"] = _peers(data.get("peers"), study)
     return study
+
+
+def _peers(table, study):
+    """The [peers] table: the study's runs (names without the seed) each peer code repeats, and for which seeds
+    (default: the study's first); None without the table (wetdem.peers.cell runs them)."""
+    if table is None:
+        return None
+    _check_keys(table, STUDY_KEYS["peers"], "peers")
+    if study["seeds"]:
+        seeds = _seeds(table.get("seeds", study["seeds"][:1]), "peers.seeds")
+        for seed in seeds:
+            if seed not in study["seeds"]:
+                raise SceneError("peers.seeds", f"holds a seed the study does not run (its seeds: {study['seeds']})",
+                                 seed)
+    elif "seeds" in table:
+        raise SceneError("peers.seeds", "the study has no study.seeds: it runs one filling", table["seeds"])
+    else:
+        seeds = [None]
+    known = sorted({run["name"] if run["seed"] is None else run["name"].removesuffix(f"-s{run['seed']}")
+                    for run in plan(study)})
+    codes = {}
+    for code in PEER_CODES:
+        names = table.get(code)
+        if names is None:
+            continue
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise SceneError(f"peers.{code}", "must be a list of the study's run names (without the seed)", names)
+        for name in names:
+            if name not in known:
+                raise SceneError(f"peers.{code}", "is not a run of the study (its runs: " + ", ".join(known) + ")",
+                                 name)
+        codes[code] = list(names)
+    if not codes:
+        raise SceneError("peers", "lists no runs: give liggghts = [...] or yade = [...]")
+    return {"seeds": seeds, "codes": codes}
 
 
 def _spc(value):
