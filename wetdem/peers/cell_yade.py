@@ -5,7 +5,7 @@ grains as fixed spheres (the still ones never move; the turning ones are turned 
 RotationEngine: kinematic, no force acts on them), and all four walls as facets (YADE has no cylinder wall): the
 still bottom disc and inner cylinder, the ring and outer cylinder turned with the turning grains. Interactions
 are limited by body masks as in wetdem: free-free, free-rough and free-wall; rough-rough and rough-wall pairs are
-never checked (``Scene.avoidSelfInteractionMask``).
+never checked (the masks, and the collider's ``avoidSelfInteractionMask``).
 
 Contact law: ViscElMat with kn, ks, cn, cs given explicitly (``wetdem.peers.yade.yade_material``: YADE puts two
 materials in series, so each carries twice the pair value; walls and grains alike); f_n is clipped at zero, the
@@ -45,7 +45,6 @@ m, liq = cfg["material"], cfg["liquid"]
 FREE, STILL, TURNING = 1, 2, 3
 GRAIN_MASK, ROUGH_MASK, WALL_MASK, SELF = 0b011, 0b101, 0b010, 0b100
 O.reset()
-O.avoidSelfInteractionMask = SELF                 # rough-rough: same mask, holds SELF -> never interact
 common = dict(kn=m["kn"], ks=m["ks"], cn=m["cn"], cs=m["cs"], density=m["density"], frictionAngle=m["friction_angle"])
 if liq:
     grain = O.materials.append(ViscElCapMat(Capillar=True, Vb=liq["bridge_volume"], gamma=liq["surface_tension"],
@@ -72,7 +71,7 @@ for name in ("still_facets", "turning_facets"):
         if name == "turning_facets":
             turning.append(f)
 collider = InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()], verletDist=cfg["verlet_dist"],
-                                 sortAxis=2)
+                                 sortAxis=2, avoidSelfInteractionMask=SELF)   # rough-rough: never checked
 O.engines = [
     ForceResetter(),
     collider,
@@ -106,7 +105,9 @@ x = np.array([b.state.pos for b in bodies])
 rho = np.hypot(x[:, 0], x[:, 1])
 out = {"iterations": O.iter, "loop_seconds": loop, "threads": O.numThreads, "collider_runs": collider.numAction,
        "escaped": int(np.sum(free & ((rho > cfg["outer_radius"]) | (rho < cfg["inner_radius"]) | (x[:, 2] < 0.0)))),
-       "bridges": sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "liqBridgeCreated", False))}
+       "bridges": sum(1 for i in O.interactions if i.isReal and getattr(i.phys, "liqBridgeCreated", False)),
+       "kinematic_pairs": sum(1 for i in O.interactions
+                              if i.isReal and not O.bodies[i.id1].dynamic and not O.bodies[i.id2].dynamic)}
 print("''' + RESULT_TAG + ''' " + json.dumps(out), flush=True)
 '''
 
@@ -119,7 +120,7 @@ def run(out, pos, vel, radii, kind, still_facets, turning_facets, material, liqu
     CapillarType)), ``dt`` [s], ``gravity`` [m/s^2, along −z], ``omega`` [rad/s], ``geometry`` (inner_radius,
     outer_radius [m]); ``steps_before`` steps, then ``snapshots`` snapshots ``dump_every`` steps apart (the first
     at once). Returns (snapshot files, YADE's result: loop_seconds, iterations, threads, collider_runs, escaped,
-    bridges; version)."""
+    bridges, kinematic_pairs; version)."""
     out = Path(out)
     np.savez(out / "cell.npz", positions=pos, velocities=vel, radii=radii, kind=kind,
              still_facets=still_facets, turning_facets=turning_facets)
@@ -144,6 +145,9 @@ def run(out, pos, vel, radii, kind, still_facets, turning_facets, material, liqu
     expected = steps_before + (snapshots - 1) * dump_every
     if res["iterations"] != expected:
         raise RuntimeError(f"YADE ran {res['iterations']} steps, expected {expected} ({out / 'log.yade'})")
+    if res["kinematic_pairs"]:
+        raise RuntimeError(f"YADE: {res['kinematic_pairs']} interactions between kinematic bodies (rough grains, "
+                           f"facets): the masks failed ({out})")
     if res["escaped"]:
         raise RuntimeError(f"YADE: {res['escaped']} free grains left the cell through a wall ({out})")
     res["wall_seconds"] = wall
