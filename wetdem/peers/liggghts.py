@@ -119,6 +119,14 @@ fix             m_gam all property/global surfaceTension scalar $surface_tension
 fix             m_eta all property/global fluidViscosity scalar $viscosity
 fix             m_th all property/global contactAngle peratomtype $contact_angle_deg"""
 
+
+def liquid_properties(liquid, n_types=1):
+    """The easo/capillary/viscous lines of LIQUID_TEMPLATE for ``liquid`` (MIGRATION's keys), the contact angle
+    given for each of ``n_types`` atom types."""
+    values = {k: input_number(v) for k, v in liquid.items()}
+    values["contact_angle_deg"] = " ".join([values["contact_angle_deg"]] * n_types)
+    return string.Template(LIQUID_TEMPLATE).substitute(values)
+
 # wetdem's migration benchmark scene (wetdem.bench.LIQUID["migration"]) in easo's terms
 MIGRATION = {
     # film volume / solid volume: wetdem's water_content 0.0018 (10 nl on a 1.1 mm sphere).  The page
@@ -249,8 +257,7 @@ def make_input(pack, steps, dt, skin, warmup, material, datafile="packing.data",
         dt=input_number(dt),
         walls="\n".join(walls) if walls else "# (no walls: every axis periodic)",
         cohesion="cohesion easo/capillary/viscous" if liquid else "",
-        liquid=string.Template(LIQUID_TEMPLATE).substitute({k: input_number(v) for k, v in liquid.items()})
-        if liquid else "# (dry: no cohesion)",
+        liquid=liquid_properties(liquid) if liquid else "# (dry: no cohesion)",
         gravity=input_number(material["gravity"]),
         warmup=int(warmup),
         steps=int(steps),
