@@ -121,10 +121,10 @@ def test_whole_cell_fields_are_the_sectors(settled, tmp_path):
     acc = FieldAccumulator(grid, len(sim.P.radius))
     acc.add_simulation(sim)
     own = fields_dataset(grid, acc, omega=0.1, t_start=0.0, t_end=1.0, interval=1.0)
-    film = d["liquid"][:len(state["radii"])]
+    film = d["liquid"][:len(state["radii"])][sim.P.ids]        # the user's order → the stored order
     wet = FieldAccumulator(grid, len(sim.P.radius))
     wet.add(sim.P.pos, sim.P.vel, sim.P.radius, sim.P.inv_mass, film=film, start=sim.NL.start, partner=sim.NL.j,
-            image=sim.NL.image, touch=sim.NL.touch)
+            image=sim.NL.image, touch=sim.NL.touch, rotation=sim.periodic.rotation, shift=sim.periodic.shift)
     own["water_content"] = fields_dataset(grid, wet, omega=0.1, t_start=0.0, t_end=1.0, interval=1.0)["water_content"]
     assert np.nanmax(own["water_content"].values) > 0.005
     for name in ("solid_fraction", "velocity", "contact_number_probability", "water_content"):
@@ -154,7 +154,7 @@ def test_liggghts_runs_the_cell(settled, tmp_path):
 
 
 WET_LIGGGHTS = {"liquid.mode": "migration", "liquid.dialect": "liggghts", "liquid.model": "soulie",
-                "liquid.water_content": 0.01, "liquid.max_bridge_volume": 1e-9}
+                "liquid.water_content": 0.01, "liquid.max_bridge_volume": 1e-10}
 FIXED_YADE = {"liquid.mode": "fixed", "liquid.dialect": "yade", "liquid.bridge_volume": 2e-11}
 
 
@@ -193,7 +193,7 @@ def test_yade_runs_the_cell(settled, tmp_path, liquid):
     assert (done["bridges_at_end"] > 100) == bool(liquid)
     import xarray as xr
     with xr.open_dataset(out / "fields.nc") as ds:
-        assert np.nanmax(ds["solid_fraction"].values) > 0.3 and ds.attrs["code"].startswith("yade")
+        assert np.nanmax(ds["solid_fraction"].values) > 0.3 and ds.attrs["code"].startswith("YADE")
     assert cell.run_cell(MINI, path, out, over, duration=0.0008, code="yade") == done
 
 

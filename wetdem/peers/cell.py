@@ -282,7 +282,7 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, code="liggght
     wall = time.perf_counter() - t0
     ds = cell_fields((read(p) for p in files), whole_turn_grid(recorder.grid), mat["density"], omega, t_start, t_end,
                      dump_every * dt, scene.to_toml(), recorder.mask)
-    ds.attrs.update(code=f"{code} {version}", source="wetdem/peers/cell.py")
+    ds.attrs.update(code=version, source="wetdem/peers/cell.py")
     ds.to_netcdf(out / "fields.nc")
     steps = steps_before + steps_window
     done = {"key": key, "code": code, "version": version, "liquid": scene["liquid"]["mode"],

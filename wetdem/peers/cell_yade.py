@@ -120,7 +120,7 @@ def run(out, pos, vel, radii, kind, still_facets, turning_facets, material, liqu
     CapillarType)), ``dt`` [s], ``gravity`` [m/s^2, along −z], ``omega`` [rad/s], ``geometry`` (inner_radius,
     outer_radius [m]); ``steps_before`` steps, then ``snapshots`` snapshots ``dump_every`` steps apart (the first
     at once). Returns (snapshot files, YADE's result: loop_seconds, iterations, threads, collider_runs, escaped,
-    bridges, kinematic_pairs; version)."""
+    bridges, kinematic_pairs; 'YADE <version>')."""
     out = Path(out)
     np.savez(out / "cell.npz", positions=pos, velocities=vel, radii=radii, kind=kind,
              still_facets=still_facets, turning_facets=turning_facets)
@@ -151,7 +151,7 @@ def run(out, pos, vel, radii, kind, still_facets, turning_facets, material, liqu
     if res["escaped"]:
         raise RuntimeError(f"YADE: {res['escaped']} free grains left the cell through a wall ({out})")
     res["wall_seconds"] = wall
-    return sorted(out.glob("snap.*.npz")), res, yade_version(binary)
+    return sorted(out.glob("snap.*.npz")), res, f"YADE {yade_version(binary)}"
 
 
 def read_snapshot(path, radii, kind):
