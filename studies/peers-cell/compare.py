@@ -19,7 +19,10 @@ import sys
 import numpy as np
 import xarray as xr
 
-from wetdem.analysis import run_numbers
+from wetdem.analysis import band_mask, run_numbers
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from observables import interior, zone_mean  # noqa: E402  (studies/observables.py)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -37,16 +40,18 @@ NUMBERS = {  # name → (label, unit, scale, wet only)
     "P3_band": ("P(Z<=3) band", "1", 1.0, False),
     "P3_outside": ("P(Z<=3) outside", "1", 1.0, False),
     "R_c_rms": ("R_c(z) − wetdem mean, RMS over heights", "mm", 1e3, False),
-    "water_content_band": ("water content, band", "%", 100.0, True),
-    "water_content_outside": ("water content, outside", "%", 100.0, True),
-    "water_content_difference": ("water content, band − outside", "% points", 100.0, True),
+    "water_band_interior": ("water content, band, away from the walls", "%", 100.0, True),
+    "water_outside_interior": ("water content, outside, away from the walls", "%", 100.0, True),
+    "water_difference_interior": ("water content, band − outside, away from the walls", "% points", 100.0, True),
 }
 
 
 def numbers(path):
-    """The numbers of one fields.nc (wetdem.analysis.run_numbers, plus P(Z ≤ 3) per zone, the bulk solid
-    fraction, the band-minus-outside water content and the band centre per height) and its surface ω/Ω
-    profile."""
+    """The numbers of one fields.nc or study.nc (wetdem.analysis.run_numbers, plus P(Z ≤ 3) per zone, the bulk
+    solid fraction, the water content in and outside the band away from the walls (studies/observables.py: at
+    the walls the binnings differ, wetdem putting a bridge with a rough grain, both its shares, at the contact,
+    the peers' read-back each free grain's liquid at its centre) and the band centre per height) and its
+    surface ω/Ω profile."""
     ds = xr.open_dataset(path).load()
     ds = ds.squeeze([d for d in ("mode", "dialect", "seed") if d in ds.dims], drop=True)   # a study.nc
     out, _, _, profile = run_numbers(ds)
@@ -56,7 +61,16 @@ def numbers(path):
         out[f"P3_{zone}"] = float(prob.sel(zone=zone).values[zc <= 3].sum())
     sf = ds["solid_fraction"].isel(bridge_volume=0).transpose("r", "z").values
     out["solid_fraction_bulk"] = float(np.nanmean(sf[2:-2, 1:6]))
-    out["water_content_difference"] = out["water_content_band"] - out["water_content_outside"]
+    r, z = ds["r"].values, ds["z"].values
+    centre = ds["band_centre"].isel(bridge_volume=0).values
+    band = band_mask(r, z, centre, ds["band_width"].isel(bridge_volume=0).values)
+    outside = ~band & np.isfinite(centre)[None, :]
+    weight = np.nan_to_num((ds["solid_fraction"].isel(bridge_volume=0) * ds["bin_volume"]).transpose("r", "z").values)
+    water = ds["water_content"].isel(bridge_volume=0).transpose("r", "z").values
+    inner = interior(len(r), len(z))
+    out["water_band_interior"] = zone_mean(water, weight, band & inner)
+    out["water_outside_interior"] = zone_mean(water, weight, outside & inner)
+    out["water_difference_interior"] = out["water_band_interior"] - out["water_outside_interior"]
     out["band_centre"] = ds["band_centre"].isel(bridge_volume=0).values
     return out, profile, ds["r"].values
 
