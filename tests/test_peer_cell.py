@@ -194,6 +194,9 @@ def test_yade_runs_the_cell(settled, tmp_path, liquid):
     import xarray as xr
     with xr.open_dataset(out / "fields.nc") as ds:
         assert np.nanmax(ds["solid_fraction"].values) > 0.3 and ds.attrs["code"].startswith("YADE")
+        assert f'start = "{os.path.relpath(path, out)}"' in ds.attrs["scene"]        # no machine path
+        assert str(path.parent) not in ds.attrs["scene"]
+    assert str(tmp_path) not in (out / "done.json").read_text()
     assert cell.run_cell(MINI, path, out, over, duration=0.0008, code="yade") == done
 
 

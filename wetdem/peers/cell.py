@@ -230,8 +230,8 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, code="liggght
         raise SceneError("geometry.kind", "the peers run the split-bottom cell", scene["geometry"]["kind"])
     liquid = peer_liquid(code, scene)
     out = Path(out)
-    with open(start, "rb") as fh:
-        key = inputs_key(scene.to_toml(), hashlib.sha256(fh.read()).hexdigest(), duration, code)
+    with open(start, "rb") as fh:          # the start named relative to OUT: no machine path in the key
+        key = inputs_key(scene.settings(out.resolve()), hashlib.sha256(fh.read()).hexdigest(), duration, code)
     done_path = out / "done.json"
     if done_path.exists():
         done = json.loads(done_path.read_text())
@@ -281,7 +281,7 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, code="liggght
         extra = {"collider_runs": res["collider_runs"], "bridges_at_end": res["bridges"]}
     wall = time.perf_counter() - t0
     ds = cell_fields((read(p) for p in files), whole_turn_grid(recorder.grid), mat["density"], omega, t_start, t_end,
-                     dump_every * dt, scene.to_toml(), recorder.mask)
+                     dump_every * dt, scene.to_toml(out.resolve()), recorder.mask)
     ds.attrs.update(code=version, source="wetdem/peers/cell.py")
     ds.to_netcdf(out / "fields.nc")
     steps = steps_before + steps_window
