@@ -113,7 +113,7 @@ def compare(folder):
     done = json.load(open(os.path.join(folder, "done.json")))
     peer, peer_profile, r = numbers(os.path.join(folder, "fields.nc"))
     peer["R_c_rms"] = float(np.sqrt(np.nanmean((peer["band_centre"] - centre_mean) ** 2)))
-    wet_run = done["liquid"] != "none"
+    wet_run = done["liquid"] == "migration"      # the peer reads back each grain's liquid
     floor = len(wet) < 2          # one seed: the noise is the documented floor, not this study's scatter
     rows, lines = {}, [f"## {CODES[code]}: {run}, filling of seed {seed}", "",
                        f"{done['n_atoms']} particles, {done['steps']} steps, {done['loop_seconds']:.0f} s of "
