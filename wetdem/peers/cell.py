@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
+from ..study.spec import PEER_CODES as CODES      # the peer codes a study's [peers] table may name
 
 FREE, STILL, TURNING = 1, 2, 3          # particle kinds (LIGGGHTS atom types)
 MESH_SAG = 2e-6         # m, the largest gap between a mesh's chords and the cylinder or circle they stand for
 MESH_ASPECT = 20.0      # the longest side of a facet in chords (LIGGGHTS refuses much thinner facets)
-CODES = ("liggghts", "yade")
 
 
 def full_cell(state, alpha):
