@@ -6,7 +6,9 @@ import pytest
 
 import wetdem
 from scenes import placed_scene, random_box_scene
+from wetdem.dialects import get_dialect
 from wetdem.errors import SceneError
+from wetdem.liquid import largest_rupture_distance
 
 R = 1.1e-3
 THETA_DEG = 20.0
@@ -68,6 +70,36 @@ def test_stretched_bridge_survives_many_rebuilds():
     assert max(gaps_alive) > 0.9 * lian(v) and max(gaps_alive) < lian(v)
     assert sim.n_bridges() == 0
     assert sim.liquid_balance()["total"] == pytest.approx(v, rel=1e-14)
+
+
+def test_reach_of_a_capped_dialect_is_its_cap():
+    """The liggghts dialect caps s_c at 0.1 (r_i + r_j). With films whose Lian distance is four times the cap
+    (the cap-share bridge holds 2 c v, c = 0.067, so its own is nearly twice the cap), the list reaches only
+    the cap (plus the skin), and a pair separating through many rebuilds keeps its bridge until the cap,
+    ruptures there and returns its liquid whole. A wall that forms bridges (no cap) takes the reach back to
+    the uncapped distance of V_max, at the dialect's contact angle for the law."""
+    cap = 0.1 * 2 * R
+    v = (4 * cap / (1.0 + math.radians(THETA_DEG) / 2.0)) ** 3          # lian(v) = 4 cap
+    sim = wetdem.Simulation(pair_scene({"mode": "migration", "dialect": "liggghts", "film_volume": v,
+                                        "max_bridge_volume": v}, gap=-1e-6,
+                                       velocities=((-0.15, 0, 0), (0.15, 0, 0)), skin=2e-5))
+    assert sim.interaction_range == pytest.approx(cap, rel=1e-15)
+    total = sim.liquid_balance()["total"]
+    builds0 = sim.neighbor_builds
+    gaps_alive = []
+    for _ in range(100):
+        sim.advance(1)
+        x = sim.particles.positions
+        if sim.n_bridges():
+            gaps_alive.append(x[1, 0] - x[0, 0] - 2 * R)
+    assert sim.neighbor_builds - builds0 > 8
+    step = gaps_alive[-1] - gaps_alive[-2]                 # the gap's growth per step near the end
+    assert cap - step < max(gaps_alive) < cap
+    assert sim.n_bridges() == 0
+    assert sim.liquid_balance()["total"] == pytest.approx(total, rel=1e-14)
+    theta_law = get_dialect("liggghts").law_contact_angle(math.radians(THETA_DEG))
+    assert largest_rupture_distance(sim.scene, np.array([R, R]), ["none", "film"]) == pytest.approx(
+        (1.0 + theta_law / 2.0) * v ** (1.0 / 3.0), rel=1e-14)
 
 
 def test_many_contacts_in_one_step_equal_split():

@@ -211,9 +211,12 @@ def initial_films(scene, radii):
     return films
 
 
-def largest_rupture_distance(scene, radii):
+def largest_rupture_distance(scene, radii, wall_kinds):
     """The largest s_c any bridge of the scene can reach [m] (its volume is at most V_max, or V_b in
-    fixed mode): the neighbour reach must cover it so that no stretched bridge leaves the list."""
+    fixed mode): the neighbour reach must cover it so that no stretched bridge leaves the list.
+    ``wall_kinds``: each analytic wall's liquid (wetdem.scene.wall_liquids). A dialect's rupture cap
+    s_c <= c (r_i + r_j) bounds the pairs' s_c by 2 c r_largest; wall bridges have no cap, so it bounds
+    the reach only when no wall forms bridges."""
     table = scene["liquid"]
     if table["mode"] == "none":
         return 0.0
@@ -227,7 +230,10 @@ def largest_rupture_distance(scene, radii):
         volume = table["max_bridge_volume"]
     theta = dialect.law_contact_angle(math.radians(table["contact_angle_deg"]))
     # the smallest effective radius gives the largest willett-15 distance (wall with R = r included)
-    return float(capillary_laws.rupture_gap(capillary_laws.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
+    gap = float(capillary_laws.rupture_gap(capillary_laws.RUPTURE_IDS[sw["rupture"]], volume, theta, r_small))
+    if dialect.rupture_cap_ratio and all(kind == "none" for kind in wall_kinds):
+        return min(gap, dialect.rupture_cap_ratio * 2.0 * r_big)
+    return gap
 
 
 @njit(cache=True)

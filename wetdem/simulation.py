@@ -252,7 +252,7 @@ class Simulation:
         skin = sim_t["skin"]
         self.skin = 0.2 * float(np.mean(radii)) if skin == "auto" else skin
         # how far beyond touching a pair interacts [m]: the longest a bridge can stretch (0 when dry)
-        self.interaction_range = largest_rupture_distance(self.scene, radii)
+        self.interaction_range = largest_rupture_distance(self.scene, radii, wall_liquids(self.scene)[1])
         reach = self.skin + self.interaction_range
         cell = 2.0 * radii.max() + reach
         self._check_periodic_box(cell)
