@@ -145,15 +145,19 @@ def figure(panels):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
-    for ax, (code, run, seed, wet, peer_profile, r) in zip(axes[0], panels):
+    ncols = min(len(panels), 2)
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax, (code, run, seed, wet, peer_profile, r) in zip(axes.flat, panels):
         others = sorted(set(wet) - {seed})
         for s, (_, profile, rr) in sorted(wet.items()):
             label = f"wetdem (45° sector), seed {s}" if s == seed else \
                 ("wetdem, other seeds" if others and s == others[0] else None)
             ax.plot(rr * 1e3, profile, color="tab:blue", alpha=0.9 if s == seed else 0.35, label=label)
         ax.plot(r * 1e3, peer_profile, "o-", color="tab:orange", ms=3, label=f"{CODES[code]} (360°), seed {seed}")
-        ax.set_title(run, fontsize=9)
+        ax.set_title(f"{CODES[code]}: {run}", fontsize=9)
         ax.set_xlabel("r [mm]")
         ax.set_ylabel("surface ω/Ω")
         ax.legend(fontsize=6)

@@ -1,0 +1,108 @@
+"""How much of the band-minus-outside water difference is the binning: wetdem's own liquid binned two ways.
+
+    python studies/peers-cell/binning.py
+
+wetdem's fields put a bridge's liquid at its middle (wetdem.fields.accumulate); the peers' read-back puts each
+grain's whole liquid, its film and its shares of its bridges, at the grain's centre (wetdem.peers.cell.cell_fields,
+as LIGGGHTS' surfaceLiquidContent holds it). This takes the final state of each wetdem run RUN-sK (checkpoint.npz,
+bridges and shares included; committed for these runs), bins its liquid both ways on the run's own grid, and gives
+the water content in and outside the band away from the walls (the run's own band, studies/observables.py's
+interior) for each, and their difference: the part of a peer − wetdem difference that the binning alone makes, one
+snapshot per seed. Writes studies/peers-cell/figures/binning.md and binning.json.
+"""
+import json
+import math
+import os
+import sys
+import warnings
+
+import numpy as np
+import xarray as xr
+
+import wetdem
+from wetdem.analysis import band_mask
+from wetdem.fields import FieldAccumulator, fields_dataset, grid_for
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from observables import interior, mean_se, zone_mean  # noqa: E402  (studies/observables.py)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RUNS = os.path.join(os.path.dirname(HERE), "results", "shear-rate")
+RUN = "migration-liggghts-20nl"       # the wetdem runs LIGGGHTS' migration cell is compared with
+
+
+def grain_liquid(sim):
+    """Each particle's film plus its shares of its bridges [m^3] (the stored order)."""
+    nl, liquid = sim.NL, sim.liquid
+    out = liquid.film.copy()
+    n_pairs = int(nl.start[-1])
+    i = np.repeat(np.arange(len(out)), np.diff(nl.start))
+    np.add.at(out, i, nl.share[:n_pairs, 0])
+    np.add.at(out, nl.j[:n_pairs], nl.share[:n_pairs, 1])
+    held = nl.bridge[:n_pairs].sum()
+    if not math.isclose(nl.share[:n_pairs].sum(), held, rel_tol=1e-12):
+        sys.exit(f"binning.py: the shares add up to {nl.share[:n_pairs].sum()!r} m^3, the bridges to {held!r}")
+    return out
+
+
+def water_numbers(water, run_ds):
+    """Water content in and outside the run's band away from the walls, weighted as compare.py weights it."""
+    ds = run_ds.isel(bridge_volume=0)
+    r, z = ds["r"].values, ds["z"].values
+    centre = ds["band_centre"].values
+    band = band_mask(r, z, centre, ds["band_width"].values)
+    outside = ~band & np.isfinite(centre)[None, :]
+    weight = np.nan_to_num((ds["solid_fraction"] * ds["bin_volume"]).transpose("r", "z").values)
+    inner = interior(len(r), len(z))
+    band_w, out_w = zone_mean(water, weight, band & inner), zone_mean(water, weight, outside & inner)
+    return {"band": band_w, "outside": out_w, "difference": band_w - out_w}
+
+
+def seed_numbers(folder):
+    """Both binnings of one run's final state: {"bridge_middle": …, "grain_centre": …} of water_numbers."""
+    run_ds = xr.open_dataset(os.path.join(folder, "study.nc")).load()
+    run_ds = run_ds.squeeze([d for d in ("mode", "dialect", "seed") if d in run_ds.dims], drop=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = wetdem.Simulation(wetdem.load_scene(os.path.join(folder, "scene.toml"), {
+            "particles.start": os.path.join(folder, "checkpoint.npz"), "simulation.progress": False}))
+    grid = grid_for(sim)
+    per, P, NL = sim.periodic, sim.P, sim.NL
+    own = FieldAccumulator(grid, len(P.radius))
+    own.add_simulation(sim)
+    grains = FieldAccumulator(grid, len(P.radius))
+    grains.add(P.pos, P.vel, P.radius, P.inv_mass, film=grain_liquid(sim), start=NL.start, partner=NL.j,
+               image=NL.image, touch=NL.touch, rotation=per.rotation, shift=per.shift)
+    out = {}
+    for name, acc in (("bridge_middle", own), ("grain_centre", grains)):
+        water = fields_dataset(grid, acc)["water_content"].isel(bridge_volume=0).transpose("r", "z").values
+        if water.shape != (run_ds.sizes["r"], run_ds.sizes["z"]):
+            sys.exit(f"binning.py: {folder}: the state's grid {water.shape} is not the run's")
+        out[name] = water_numbers(water, run_ds)
+    return out
+
+
+def main():
+    seeds = sorted(int(f.rsplit("-s", 1)[1]) for f in os.listdir(RUNS) if f.startswith(RUN + "-s")
+                   and os.path.isfile(os.path.join(RUNS, f, "done.json")))
+    table = {k: seed_numbers(os.path.join(RUNS, f"{RUN}-s{k}")) for k in seeds}
+    shift = [t["grain_centre"]["difference"] - t["bridge_middle"]["difference"] for t in table.values()]
+    lines = [f"# wetdem's liquid binned at the bridges' middles and at the grains' centres: {RUN}, final states", "",
+             "| seed | band − outside, bridges at their middle [% points] | grains' liquid at their centres | "
+             "grain centres − bridge middles |", "|---|---|---|---|"]
+    for k, t in table.items():
+        a, b = t["bridge_middle"]["difference"], t["grain_centre"]["difference"]
+        lines.append(f"| {k} | {a * 100:+.4f} | {b * 100:+.4f} | {(b - a) * 100:+.4f} |")
+    mean, se, _ = mean_se(shift)
+    lines += ["", f"Binning shift of band − outside over {len(shift)} seeds: {mean * 100:+.4f} ± {se * 100:.4f} "
+              "% points (mean ± standard error)."]
+    os.makedirs(os.path.join(HERE, "figures"), exist_ok=True)
+    with open(os.path.join(HERE, "figures", "binning.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    with open(os.path.join(HERE, "figures", "binning.json"), "w") as fh:
+        json.dump({"run": RUN, "seeds": table, "shift_mean": mean, "shift_se": se}, fh, indent=1)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
