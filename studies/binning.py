@@ -1,6 +1,7 @@
 """How much of the band-minus-outside water difference is the binning: wetdem's own liquid binned two ways.
 
-    python studies/peers-cell/binning.py
+    python studies/binning.py                                              # the peers-cell runs below
+    python studies/binning.py studies/results/wetting migration-wetdem-20nl studies/wetting/figures
 
 wetdem's fields put a bridge's liquid at its middle (wetdem.fields.accumulate); the peers' read-back puts each
 grain's whole liquid, its film and its shares of its bridges, at the grain's centre (wetdem.peers.cell.cell_fields,
@@ -8,11 +9,14 @@ as LIGGGHTS' surfaceLiquidContent holds it). This takes the final state of each 
 bridges and shares included; committed for these runs), bins its liquid both ways on the run's own grid, and gives
 the water content in and outside the band away from the walls (the run's own band, studies/observables.py's
 interior) for each, and their difference: the part of a peer − wetdem difference that the binning alone makes, one
-snapshot per seed. Writes studies/peers-cell/figures/binning.md and binning.json.
+snapshot per seed. Writes FIGURES/binning-RUN.md and binning-RUN.json (defaults: the runs
+migration-liggghts-20nl in studies/results/shear-rate, which LIGGGHTS' migration cell is compared with, and
+studies/peers-cell/figures).
 """
 import json
 import math
 import os
+import re
 import sys
 import warnings
 
@@ -23,12 +27,12 @@ import wetdem
 from wetdem.analysis import band_mask
 from wetdem.fields import FieldAccumulator, fields_dataset, grid_for
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from observables import interior, mean_se, zone_mean  # noqa: E402  (studies/observables.py)
+from observables import interior, mean_se, zone_mean  # studies/observables.py, beside this script
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-RUNS = os.path.join(os.path.dirname(HERE), "results", "shear-rate")
-RUN = "migration-liggghts-20nl"       # the wetdem runs LIGGGHTS' migration cell is compared with
+RUNS = os.path.join(HERE, "results", "shear-rate")
+RUN = "migration-liggghts-20nl"
+FIGURES = os.path.join(HERE, "peers-cell", "figures")
 
 
 def grain_liquid(sim):
@@ -82,27 +86,30 @@ def seed_numbers(folder):
     return out
 
 
-def main():
-    seeds = sorted(int(f.rsplit("-s", 1)[1]) for f in os.listdir(RUNS) if f.startswith(RUN + "-s")
-                   and os.path.isfile(os.path.join(RUNS, f, "done.json")))
-    table = {k: seed_numbers(os.path.join(RUNS, f"{RUN}-s{k}")) for k in seeds}
+def main(runs=RUNS, run=RUN, figures=FIGURES):
+    seeds = sorted(int(f.rsplit("-s", 1)[1]) for f in os.listdir(runs) if re.fullmatch(re.escape(run) + r"-s\d+", f)
+                   and os.path.isfile(os.path.join(runs, f, "done.json")))
+    if not seeds:
+        sys.exit(f"binning.py: no complete run {run}-sK in {runs}")
+    table = {k: seed_numbers(os.path.join(runs, f"{run}-s{k}")) for k in seeds}
     shift = [t["grain_centre"]["difference"] - t["bridge_middle"]["difference"] for t in table.values()]
-    lines = [f"# wetdem's liquid binned at the bridges' middles and at the grains' centres: {RUN}, final states", "",
+    lines = [f"# wetdem's liquid binned at the bridges' middles and at the grains' centres: {run}, final states", "",
              "| seed | band − outside, bridges at their middle [% points] | grains' liquid at their centres | "
              "grain centres − bridge middles |", "|---|---|---|---|"]
     for k, t in table.items():
         a, b = t["bridge_middle"]["difference"], t["grain_centre"]["difference"]
         lines.append(f"| {k} | {a * 100:+.4f} | {b * 100:+.4f} | {(b - a) * 100:+.4f} |")
-    mean, se, _ = mean_se(shift)
-    lines += ["", f"Binning shift of band − outside over {len(shift)} seeds: {mean * 100:+.4f} ± {se * 100:.4f} "
-              "% points (mean ± standard error)."]
-    os.makedirs(os.path.join(HERE, "figures"), exist_ok=True)
-    with open(os.path.join(HERE, "figures", "binning.md"), "w") as fh:
+    mean, se, n = mean_se(shift)
+    lines += ["", f"Binning shift of band − outside over {n} seed(s): {mean * 100:+.4f}"
+              + (f" ± {se * 100:.4f}" if n > 1 else "") + " % points" + (" (mean ± standard error)." if n > 1 else ".")]
+    os.makedirs(figures, exist_ok=True)
+    with open(os.path.join(figures, f"binning-{run}.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
-    with open(os.path.join(HERE, "figures", "binning.json"), "w") as fh:
-        json.dump({"run": RUN, "seeds": table, "shift_mean": mean, "shift_se": se}, fh, indent=1)
+    with open(os.path.join(figures, f"binning-{run}.json"), "w") as fh:
+        json.dump({"runs": os.path.relpath(os.path.abspath(runs), HERE), "run": run, "seeds": table,
+                   "shift_mean": mean, "shift_se": se}, fh, indent=1, default=float)
     print("\n".join(lines))
 
 
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:4])
