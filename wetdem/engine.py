@@ -68,9 +68,6 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
         vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
         wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
         si = species[i]
-        # i's force and torque are summed in registers: the stores to j's rows could alias i's in memory
-        fi0, fi1, fi2 = f[i, 0], f[i, 1], f[i, 2]
-        ti0, ti1, ti2 = tq[i, 0], tq[i, 1], tq[i, 2]
         deferred = 0        # pairs with bridge work for _bridges_of
         for k in range(start[i], start[i + 1]):
             j = partner[k]
@@ -148,24 +145,22 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                 m0 = n1 * t2 - n2 * t1
                 m1 = n2 * t0 - n0 * t2
                 m2 = n0 * t1 - n1 * t0
-                ti0 -= ai * m0
-                ti1 -= ai * m1
-                ti2 -= ai * m2
+                tq[i, 0] -= ai * m0
+                tq[i, 1] -= ai * m1
+                tq[i, 2] -= ai * m2
                 if turned:
                     m0, m1 = _turn(cr, -sr, m0, m1)
                 tq[j, 0] -= aj * m0
                 tq[j, 1] -= aj * m1
                 tq[j, 2] -= aj * m2
-            fi0 += F0
-            fi1 += F1
-            fi2 += F2
+            f[i, 0] += F0
+            f[i, 1] += F1
+            f[i, 2] += F2
             if turned:
                 F0, F1 = _turn(cr, -sr, F0, F1)
             f[j, 0] -= F0
             f[j, 1] -= F1
             f[j, 2] -= F2
-        f[i, 0], f[i, 1], f[i, 2] = fi0, fi1, fi2
-        tq[i, 0], tq[i, 1], tq[i, 2] = ti0, ti1, ti2
         if pending is not None and deferred > 0:
             pending[i0 + listed] = i
             listed += 1
