@@ -202,7 +202,9 @@ def test_signal_before_the_timed_run_says_there_is_no_checkpoint(tmp_path, monke
 
 
 def test_library_use_keeps_the_default_signal_behaviour():
-    """Simulation.run outside `wetdem run`: Ctrl-C raises KeyboardInterrupt at once, as in any Python code."""
+    """Simulation.run outside `wetdem run`: Ctrl-C raises KeyboardInterrupt at once, as in any Python code.
+    Python's own handler is put in place for the test: a process a shell starts in the background (``cmd &``)
+    inherits SIGINT ignored, and Python then leaves it so."""
     sim = wetdem.Simulation(wetdem.load_scene(small_scene(duration=0.004, output_interval=0.001)))
     seen = []
 
@@ -210,8 +212,12 @@ def test_library_use_keeps_the_default_signal_behaviour():
         seen.append(s.step_count)
         if len(seen) == 2:
             os.kill(os.getpid(), signal.SIGINT)
-    with pytest.raises(KeyboardInterrupt):
-        sim.run(observers=[observer])
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.run(observers=[observer])
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(seen) == 2
 
 
