@@ -24,10 +24,9 @@ import numpy as np
 import xarray as xr
 
 import wetdem
-from wetdem.analysis import band_mask
 from wetdem.fields import FieldAccumulator, fields_dataset, grid_for
 
-from observables import interior, mean_se, zone_mean  # studies/observables.py, beside this script
+from observables import mean_se, zone_mean, zones  # studies/observables.py, beside this script
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RUNS = os.path.join(HERE, "results", "shear-rate")
@@ -51,13 +50,7 @@ def grain_liquid(sim):
 
 def water_numbers(water, run_ds):
     """Water content in and outside the run's band away from the walls, weighted as compare.py weights it."""
-    ds = run_ds.isel(bridge_volume=0)
-    r, z = ds["r"].values, ds["z"].values
-    centre = ds["band_centre"].values
-    band = band_mask(r, z, centre, ds["band_width"].values)
-    outside = ~band & np.isfinite(centre)[None, :]
-    weight = np.nan_to_num((ds["solid_fraction"] * ds["bin_volume"]).transpose("r", "z").values)
-    inner = interior(len(r), len(z))
+    band, outside, weight, inner = zones(run_ds.isel(bridge_volume=0))
     band_w, out_w = zone_mean(water, weight, band & inner), zone_mean(water, weight, outside & inner)
     return {"band": band_w, "outside": out_w, "difference": band_w - out_w}
 

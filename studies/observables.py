@@ -55,6 +55,17 @@ def interior(nr, nz):
     return keep
 
 
+def zones(ds):
+    """The zones of a run's fields ``ds`` (one bridge volume, one run): the band and outside masks (r, z) of its
+    fitted band, each bin's solid volume (the weight of the zone means), and the bins away from the walls."""
+    r, z = ds["r"].values, ds["z"].values
+    centre = ds["band_centre"].values
+    band = band_mask(r, z, centre, ds["band_width"].values)
+    outside = ~band & np.isfinite(centre)[None, :]
+    weight = np.nan_to_num((ds["solid_fraction"] * ds["bin_volume"]).transpose("r", "z").values)
+    return band, outside, weight, interior(len(r), len(z))
+
+
 def zone_mean(field, weight, mask):
     w = np.where(mask & np.isfinite(field), weight, 0.0)
     return float(np.sum(np.nan_to_num(field) * w) / np.sum(w)) if np.sum(w) > 0 else math.nan
@@ -79,12 +90,8 @@ def observables(folder):
     as the per-height arrays ``R_c_z_profile``, ``W_z_profile``), the condition and the resolution."""
     ds = xr.open_dataset(os.path.join(folder, "study.nc")).load().squeeze()
     ser = xr.open_dataset(os.path.join(folder, "series.nc"), decode_times=False).load()
-    r, z = ds["r"].values, ds["z"].values
     centre, width = ds["band_centre"].values, ds["band_width"].values
-    band = band_mask(r, z, centre, width)
-    outside = ~band & np.isfinite(centre)[None, :]
-    weight = np.nan_to_num((ds["solid_fraction"] * ds["bin_volume"]).transpose("r", "z").values)
-    inner = interior(len(r), len(z))
+    band, outside, weight, inner = zones(ds)
     p = ds["contact_number_probability"]
     zc = ds["contact_number"].values
     out = {"surface_R_c": float(ds["surface_band_centre"]), "surface_W": float(ds["surface_band_width"]),

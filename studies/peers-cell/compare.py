@@ -20,10 +20,10 @@ import sys
 import numpy as np
 import xarray as xr
 
-from wetdem.analysis import band_mask, run_numbers
+from wetdem.analysis import run_numbers
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from observables import interior, zone_mean  # noqa: E402  (studies/observables.py)
+from observables import zone_mean, zones  # noqa: E402  (studies/observables.py)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -76,13 +76,8 @@ def numbers(path):
         out[f"P3_{zone}"] = float(prob.sel(zone=zone).values[zc <= 3].sum())
     sf = ds["solid_fraction"].isel(bridge_volume=0).transpose("r", "z").values
     out["solid_fraction_bulk"] = float(np.nanmean(sf[2:-2, 1:6]))
-    r, z = ds["r"].values, ds["z"].values
-    centre = ds["band_centre"].isel(bridge_volume=0).values
-    band = band_mask(r, z, centre, ds["band_width"].isel(bridge_volume=0).values)
-    outside = ~band & np.isfinite(centre)[None, :]
-    weight = np.nan_to_num((ds["solid_fraction"].isel(bridge_volume=0) * ds["bin_volume"]).transpose("r", "z").values)
+    band, outside, weight, inner = zones(ds.isel(bridge_volume=0))
     water = ds["water_content"].isel(bridge_volume=0).transpose("r", "z").values
-    inner = interior(len(r), len(z))
     out["water_band_interior"] = zone_mean(water, weight, band & inner)
     out["water_outside_interior"] = zone_mean(water, weight, outside & inner)
     out["water_difference_interior"] = out["water_band_interior"] - out["water_outside_interior"]
