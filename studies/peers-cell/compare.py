@@ -8,7 +8,7 @@ Every peer run in studies/results/shear-rate/peers (CODE-RUN-sK: the whole 360°
 wetdem run RUN repeated: 3 rpm, 1 s of shear, fields over 0.5-1 s) against wetdem's runs RUN-s1 … s4 (the 45°
 sector, four fillings): for every number the wetdem mean ± seed standard error, the wetdem run of the same
 filling, the peer, and peer − wetdem mean in units of the seed-to-seed standard deviation (the noise of one
-run; with one seed, the one-run standard deviation of studies/timestep, NOISE_FLOOR). Writes
+run). Writes
 studies/peers-cell/figures/peers.md, peers.json and docs/figures/peers-cell.png.
 """
 import json
@@ -44,20 +44,6 @@ NUMBERS = {  # name → (label, unit, scale, wet only)
     "water_band_interior": ("water content, band, away from the walls", "%", 100.0, True),
     "water_outside_interior": ("water content, outside, away from the walls", "%", 100.0, True),
     "water_difference_interior": ("water content, band − outside, away from the walls", "% points", 100.0, True),
-}
-
-
-# the noise of one run where the study has fewer than two wetdem seeds of a run: the seed-to-seed standard deviation
-# of studies/timestep (four fillings, 3 s at 1 rpm, the same strain window; docs/studies.md, "Noise"), by mode
-NOISE_FLOOR = {
-    "none": {"surface_band_centre": 1.0e-3, "surface_band_width": 0.84e-3, "mean_contact_number_band": 0.024,
-             "mean_contact_number_outside": 0.029, "P3_band": 0.006},
-    "fixed": {"surface_band_centre": 1.9e-3, "surface_band_width": 1.3e-3, "mean_contact_number_band": 0.024,
-              "mean_contact_number_outside": 0.028, "P3_band": 0.008, "water_band_interior": 0.011e-2,
-              "water_outside_interior": 0.018e-2},
-    "migration": {"surface_band_centre": 1.3e-3, "surface_band_width": 1.1e-3, "mean_contact_number_band": 0.018,
-                  "mean_contact_number_outside": 0.037, "P3_band": 0.008, "water_band_interior": 0.011e-2,
-                  "water_outside_interior": 0.013e-2},
 }
 
 
@@ -100,8 +86,8 @@ def compare(folder):
     code, run, seed = re.fullmatch(r"(liggghts|yade)-(.+)-s(\d+)", os.path.basename(folder)).groups()
     seed = int(seed)
     wet = wetdem_runs(run)
-    if seed not in wet:
-        sys.exit(f"compare.py: {folder} needs the wetdem run {run}-s{seed} in {RUNS}")
+    if seed not in wet or len(wet) < 2:
+        sys.exit(f"compare.py: {folder} needs the wetdem run {run}-s{seed} and another seed of it in {RUNS}")
     centre_mean = np.nanmean([w[0]["band_centre"] for w in wet.values()], axis=0)
     for w in wet.values():
         w[0]["R_c_rms"] = float(np.sqrt(np.nanmean((w[0]["band_centre"] - centre_mean) ** 2)))
@@ -109,27 +95,24 @@ def compare(folder):
     peer, peer_profile, r = numbers(os.path.join(folder, "fields.nc"))
     peer["R_c_rms"] = float(np.sqrt(np.nanmean((peer["band_centre"] - centre_mean) ** 2)))
     wet_run = done["liquid"] == "migration"      # the peer reads back each grain's liquid
-    floor = len(wet) < 2          # one seed: the noise is the documented floor, not this study's scatter
     rows, lines = {}, [f"## {CODES[code]}: {run}, filling of seed {seed}", "",
                        f"{done['n_atoms']} particles, {done['steps']} steps, {done['loop_seconds']:.0f} s of "
                        f"{code}'s loop, {done['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s on "
-                       f"{done['threads']} thread(s); wetdem: {len(wet)} seed(s)"
-                       + ("; noise: one run's standard deviation from studies/timestep (docs/studies.md, Noise)"
-                          if floor else "; noise: the seeds' standard deviation"), "",
+                       f"{done['threads']} thread(s); wetdem: {len(wet)} seeds; noise: the seeds' standard deviation",
+                       "",
                        f"| number | unit | wetdem, {len(wet)} seed(s) | wetdem, same filling | {CODES[code]} | "
                        "peer − wetdem mean [one run's SD] |", "|---|---|---|---|---|---|"]
     for name, (label, unit, scale, wet_only) in NUMBERS.items():
-        if (wet_only and not wet_run) or (floor and name == "R_c_rms"):
+        if wet_only and not wet_run:
             continue
         values = np.array([w[0][name] for w in wet.values()], float)
         mean = float(np.nanmean(values))
-        sd = NOISE_FLOOR[done["liquid"]].get(name, math.nan) if floor else float(np.nanstd(values, ddof=1))
-        same = wet[seed][0][name] if seed in wet else math.nan
+        sd = float(np.nanstd(values, ddof=1))
+        same = wet[seed][0][name]
         z = (peer[name] - mean) / sd if sd > 0 else math.nan
         rows[name] = {"wetdem_mean": mean, "wetdem_sd": sd, "wetdem_same_filling": same, "peer": peer[name],
                       "z": z, "n": len(values)}
-        spread = "" if floor else f" ± {sd / math.sqrt(len(values)) * scale:.2g}"
-        lines.append(f"| {label} | {unit} | {mean * scale:.4g}{spread} | {same * scale:.4g} | {peer[name] * scale:.4g} | "
+        lines.append(f"| {label} | {unit} | {mean * scale:.4g} ± {sd / math.sqrt(len(values)) * scale:.2g} | {same * scale:.4g} | {peer[name] * scale:.4g} | "
                      + ("–" if math.isnan(z) else f"{z:+.2f}") + " |")
     lines.append("")
     return {"code": code, "run": run, "seed": seed, "rows": rows, "run_record": done}, lines, \
