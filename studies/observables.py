@@ -39,6 +39,7 @@ OBSERVABLES = {
     "strain_band": ("strain in the band, whole run", "1", 1.0, None),
     "cohesion_band": ("cohesion number -p_cap/p_contact band", "1", 1.0, "wet"),
     "depletion_end": ("water band - outside, away from walls, last quarter", "%", 100.0, "wet"),
+    "depletion_grain_end": ("the same, each grain's liquid at its centre", "%", 100.0, "wet"),
 }
 
 def condition(ds):
@@ -71,15 +72,19 @@ def zone_mean(field, weight, mask):
     return float(np.sum(np.nan_to_num(field) * w) / np.sum(w)) if np.sum(w) > 0 else math.nan
 
 
-def water_windows(ds, band, outside, weight, inner):
+def water_windows(ds, band, outside, weight, inner, name="water_content_window"):
     """The water content per time window (liquid over solid volume, each bin weighted by its solid volume
     over the fields window) in the band and outside it, away from the walls, their difference, and the
-    windows' strain in the band (window centre × the band's shear rate): a dict of arrays."""
-    wc = np.nan_to_num(ds["water_content_window"].transpose("time_window", "r", "z").values)
+    windows' strain in the band (window centre × the band's shear rate): a dict of arrays. ``name``: the
+    binning (water_content_grain_window: each grain's liquid at its centre); a window where it is NaN
+    everywhere (recorded before that channel) is NaN."""
+    values = ds[name].transpose("time_window", "r", "z").values
+    unknown = np.isnan(values).all(axis=(1, 2))
+    wc = np.nan_to_num(values)
     out = {}
     for zone, mask in (("band", band & inner), ("outside", outside & inner)):
         w = weight * mask
-        out[zone] = (wc * w[None]).sum(axis=(1, 2)) / w.sum()
+        out[zone] = np.where(unknown, np.nan, (wc * w[None]).sum(axis=(1, 2)) / w.sum())
     out["difference"] = out["band"] - out["outside"]
     out["time"] = ds["time_window"].values
     return out
@@ -127,6 +132,10 @@ def observables(folder):
         quarter = max(1, len(windows["difference"]) // 4)
         out["depletion_end"] = float(np.mean(windows["difference"][-quarter:]))
         out["water_windows"] = windows
+        if "water_content_grain_window" in ds:
+            grain = water_windows(ds, band, outside, weight, inner, "water_content_grain_window")
+            out["depletion_grain_end"] = float(np.mean(grain["difference"][-quarter:]))
+            out["water_windows_grain"] = grain
         ruptures = float(ser["bridges_ruptured"].values[last][-1] - ser["bridges_ruptured"].values[last][0])
         strain = rate * (t[last][-1] - t[last][0])
         per_bridge = float(np.mean(ser["liquid_bridge"].values[last] / np.maximum(ser["n_bridges"].values[last], 1)))

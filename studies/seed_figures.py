@@ -19,32 +19,43 @@ DPI = 90
 
 
 def depletion(table, folder):
-    """The band-minus-outside water content (away from the walls) against strain, mean ± SE over seeds, and
-    a line per wet condition: its end value (last quarter of the windows) in standard errors."""
+    """The band-minus-outside water content (away from the walls) against strain, mean ± SE over seeds, binned
+    two ways (bridges at their middles; each grain's liquid at its centre, where the runs have it), and a line
+    per wet condition and binning: its end value (last quarter of the windows) in standard errors."""
     wet = {c: runs for c, runs in table.items() if not c.startswith("dry")}
     lines = []
     if not wet:
         return lines
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    binnings = (("water_windows", "depletion_end", "bridges at their middles"),
+                ("water_windows_grain", "depletion_grain_end", "each grain's liquid at its centre"))
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.0), sharey=True)
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(wet), 1)))
-    for (cond, runs), color in zip(wet.items(), colors):
-        windows = [obs["water_windows"] for obs in runs]
-        strain = np.mean([w["time"] * obs["strain_rate_band"] for w, obs in zip(windows, runs)], axis=0)
-        mean, se, n = mean_se([w["difference"] for w in windows])
-        style = "s--" if cond.startswith("migration") else "o-"
-        ax.errorbar(strain, 100 * mean, yerr=None if n < 2 else 100 * se, fmt=style, ms=3, lw=1, capsize=2,
-                    color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
-        end, end_se, n_end = mean_se([obs["depletion_end"] for obs in runs])
-        sigmas = abs(end) / end_se if n_end > 1 and end_se > 0 else math.nan
-        lines.append(f"- {cond}: band − outside, away from the walls, over the last quarter of the windows "
-                     f"(strain {strain[-len(strain) // 4]:.1f}–{strain[-1]:.1f}): {fmt(end, end_se, n_end, 100.0)} "
-                     f"% water content" + ("" if not np.isfinite(sigmas) else f", {sigmas:.1f} standard errors"))
-    ax.axhline(0, color="grey", lw=0.6)
-    ax.set_xlabel("strain in the band γ")
-    ax.set_ylabel("water content, band − outside [%]")
-    ax.set_title("liquid depletion of the shear band, away from the walls (mean ± SE over seeds)", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    for ax, (key, end_key, label) in zip(axes, binnings):
+        for (cond, runs), color in zip(wet.items(), colors):
+            have = [obs for obs in runs if key in obs]
+            if not have:
+                continue
+            windows = [obs[key] for obs in have]
+            strain = np.mean([w["time"] * obs["strain_rate_band"] for w, obs in zip(windows, have)], axis=0)
+            mean, se, n = mean_se([w["difference"] for w in windows])
+            if n == 0:
+                continue
+            style = "s--" if cond.startswith("migration") else "o-"
+            ax.errorbar(strain, 100 * mean, yerr=None if n < 2 else 100 * se, fmt=style, ms=3, lw=1, capsize=2,
+                        color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
+            end, end_se, n_end = mean_se([obs[end_key] for obs in have])
+            sigmas = abs(end) / end_se if n_end > 1 and end_se > 0 else math.nan
+            lines.append(f"- {cond}, {label}: band − outside, away from the walls, over the last quarter of the "
+                         f"windows (strain {strain[-len(strain) // 4]:.1f}–{strain[-1]:.1f}): "
+                         f"{fmt(end, end_se, n_end, 100.0)} % water content"
+                         + ("" if not np.isfinite(sigmas) else f", {sigmas:.1f} standard errors"))
+        ax.axhline(0, color="grey", lw=0.6)
+        ax.set_xlabel("strain in the band γ")
+        ax.set_title(label, fontsize=9)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("water content, band − outside [%]")
+    fig.suptitle("liquid depletion of the shear band, away from the walls (mean ± SE over seeds)", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(folder, "depletion.png"), dpi=DPI)
     plt.close(fig)

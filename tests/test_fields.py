@@ -203,6 +203,69 @@ def test_bridge_liquid_sits_at_the_contact_point():
     np.testing.assert_array_equal(ds["coordination_number"].values.ravel(), [0.0, np.nan, np.nan, 0.0])
 
 
+def test_grain_liquid_puts_each_grains_own_liquid_at_its_centre():
+    """Centre binning, random shares: each bin's grain liquid is Σ over the moving grains whose centre lies in it
+    of film + wall bridges + the grain's shares of its bridges (a fixed grain's shares are left out), summed here
+    by brute force; without shares each side holds half; a dry snapshot has none."""
+    s, pairs = random_snapshot()
+    rng = np.random.default_rng(7)
+    part = rng.uniform(0.0, 1.0, len(pairs))
+    share = np.stack([part * s["bridge"], (1.0 - part) * s["bridge"]], axis=1)
+    grid = FieldGrid("xyz", [(0.0, 0.02)] * 3, [4, 3, 5], "centre")
+    moving = s["inv_mass"] > 0
+
+    def expected(sh):
+        own = s["film"] + s["wall_bridge"].sum(axis=1)
+        np.add.at(own, pairs[:, 0], sh[:, 0])
+        np.add.at(own, pairs[:, 1], sh[:, 1])
+        cell = np.minimum((s["pos"] / (0.02 / np.array([4, 3, 5]))).astype(int), [3, 2, 4])
+        out = np.zeros((4, 3, 5))
+        np.add.at(out, tuple(cell[moving].T), own[moving])
+        return out
+
+    for sh, given in ((share, share), (0.5 * s["bridge"][:, None] * np.ones(2), None)):
+        acc = FieldAccumulator(grid, len(s["radius"]))
+        acc.add(s["pos"], s["vel"], s["radius"], s["inv_mass"], s["film"], s["wall_bridge"], s["start"],
+                s["partner"], None, s["touch"], s["bridge"], share=given)
+        ds = fields_dataset(grid, acc)
+        got = ds["liquid_volume_grain"].isel(bridge_volume=0).transpose("x", "y", "z").values
+        np.testing.assert_allclose(got, expected(sh), rtol=1e-12, atol=0.0)
+        # a fixed grain's share is what separates the two totals: the bridge liquid counts whole at the contact
+        lost = share[:, 1][~moving[pairs[:, 1]]].sum() + share[:, 0][~moving[pairs[:, 0]]].sum() if given is share \
+            else 0.5 * (s["bridge"][~moving[pairs[:, 1]]].sum() + s["bridge"][~moving[pairs[:, 0]]].sum())
+        both_fixed = ~moving[pairs[:, 0]] & ~moving[pairs[:, 1]]
+        lost -= s["bridge"][both_fixed].sum()       # a bridge between two fixed grains is in neither
+        assert float(ds["liquid_volume_grain"].sum()) == pytest.approx(float(ds["liquid_volume"].sum()) - lost,
+                                                                        rel=1e-12)
+        assert lost > 0
+    dry = FieldAccumulator(grid, len(s["radius"]))
+    dry.add(s["pos"], s["vel"], s["radius"], s["inv_mass"])
+    assert float(fields_dataset(grid, dry)["liquid_volume_grain"].sum()) == 0.0
+
+
+def test_a_recorder_pickled_before_the_grain_liquid_channel_reads_back_with_it_unknown():
+    """An accumulator pickled with the older channel layout (no grain_liquid) reads back with every other channel
+    where it was, grain_liquid NaN in the windows that had snapshots and 0 in those still to come."""
+    import pickle
+
+    from wetdem.fields import GRAIN_LIQUID, N_CHANNELS_BEFORE_GRAIN_LIQUID
+    s, _ = random_snapshot(n=50)
+    grid = FieldGrid("xyz", [(0.0, 0.02)] * 3, [2, 2, 2], "centre")
+    acc = FieldAccumulator(grid, 50, windows=2)
+    acc.add(s["pos"], s["vel"], s["radius"], s["inv_mass"], s["film"], window=0)
+    state = acc.__getstate__()
+    state["acc"] = np.delete(acc.acc, GRAIN_LIQUID, axis=-1)
+    assert state["acc"].shape[-1] == N_CHANNELS_BEFORE_GRAIN_LIQUID
+    old = FieldAccumulator.__new__(FieldAccumulator)
+    old.__setstate__(pickle.loads(pickle.dumps(state)))
+    assert old.acc.shape == acc.acc.shape
+    others = np.delete(np.arange(acc.acc.shape[-1]), GRAIN_LIQUID)
+    np.testing.assert_array_equal(old.acc[..., others], acc.acc[..., others])
+    assert np.isnan(old.acc[0, :, GRAIN_LIQUID]).all() and (old.acc[1, :, GRAIN_LIQUID] == 0).all()
+    old.add(s["pos"], s["vel"], s["radius"], s["inv_mass"], s["film"], window=1)
+    np.testing.assert_allclose(old.acc[1, :, GRAIN_LIQUID].sum(), s["film"][s["inv_mass"] > 0].sum(), rtol=1e-12)
+
+
 def test_sector_image_bridge_uses_the_rotated_partner():
     """A bridge across the seam of a 90° sector: j's image is j rotated by +α; the contact point's radius
     decides the (r, z) bin."""
@@ -391,6 +454,8 @@ def test_recorder_in_a_wet_run_conserves_liquid_and_counts_snapshots():
     assert float(ds["liquid_volume"].sum()) == pytest.approx(total, rel=1e-12)
     assert ds.attrs["liquid_total_mean"] == pytest.approx(total, rel=1e-12)
     assert float(ds["liquid_volume_bridge"].sum()) > 0
+    # each grain's own liquid binned at its centre: the same total (no fixed particles hold a share)
+    assert float(ds["liquid_volume_grain"].sum()) == pytest.approx(total, rel=1e-12)
     # mass, one snapshot of the final state: Σ ρ V_b = Σ m and momentum Σ ρ v V_b = Σ m v
     acc = FieldAccumulator(rec.grid, len(sim.particles))
     acc.add_simulation(sim)

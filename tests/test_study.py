@@ -116,6 +116,11 @@ def test_study_end_to_end(cluster, tiny, capsys):
         # more liquid per bridge → more water; migration starts at the 20 nl run's water content
         wc = fixed["mean_water_content"].values
         assert 0 < wc[0] < wc[1]
+        # the windows bin the liquid both ways (bridges at their middles; each grain's own liquid at its centre,
+        # whose exact sums tests/test_fields.py checks): defined in the same bins, every window wet
+        mid, grain = (fixed[n].sel(bridge_volume=2e-11) for n in ("water_content_window", "water_content_grain_window"))
+        np.testing.assert_array_equal(np.isfinite(grain.values), np.isfinite(mid.values))
+        assert np.all(grain.max(["r", "z"]).values > 0)
         done = json.loads((out / "fixed-wetdem-20nl" / "done.json").read_text())
         scene = tomllib.loads((out / "migration-wetdem-20nl" / "scene.toml").read_text())
         assert scene["liquid"]["water_content"] == pytest.approx(done["result"]["water_content"])
@@ -132,6 +137,17 @@ def test_study_end_to_end(cluster, tiny, capsys):
     assert combined and os.path.isfile(combined)
     summary = json.loads((out / "summary-tiny.json").read_text())
     assert {r["name"] for r in summary["runs"]} == set(by)
+    # --only runs one run again; the combined file and the summary still hold every complete run
+    os.remove(out / "fixed-wetdem-5nl" / "done.json")
+    results, combined = run_study(load_study(str(tiny)), scheduler=cluster.scheduler_address, progress=False,
+                                  only=["fixed-wetdem-5nl"])
+    by = {r["name"]: r for r in results}
+    assert not by["fixed-wetdem-5nl"]["skipped"] and by["fixed-wetdem-20nl"]["skipped"] and "broken" not in by
+    assert {r["name"] for r in json.loads((out / "summary-tiny.json").read_text())["runs"]} == set(by) == \
+        {"settle", "fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"}
+    with xr.open_dataset(combined) as ds:
+        assert list(ds["mode"].values) == ["fixed", "migration"]
+        assert list(ds["bridge_volume"].values) == pytest.approx([5e-12, 2e-11])
     # what a study writes names its files relative to its folders: no path of this machine (committable)
     for name in ("summary-tiny.json", "tiny.nc", "settle/done.json", "fixed-wetdem-20nl/scene.toml",
                  "fixed-wetdem-20nl/series.nc", "fixed-wetdem-20nl/study.nc", "fixed-wetdem-20nl/done.json"):

@@ -55,18 +55,21 @@ F_LO, F_H, F_WIDTH, F_CUT, F_PLO, F_PLEN, F_STEP = 0, 3, 6, 7, 8, 11, 14
 N_GF = 15
 
 # accumulator channels acc[bin, channel] (sums over snapshots of Σ_p q_p w_pb). The particle channels are
-# 0..N_PARTICLE_CHANNELS-1; a pair bridge deposits BRIDGE alone at its contact point; the stress channels
-# (STRESS_CONTACT, STRESS_CAPILLARY) are deposited along the branch lines of pairs and wall contacts.
+# 0..N_PARTICLE_CHANNELS-1; a pair bridge deposits BRIDGE alone at its contact point; GRAIN_LIQUID is each
+# grain's own liquid at its centre (film + its shares of its pair bridges + its wall bridges); the stress
+# channels (STRESS_CONTACT, STRESS_CAPILLARY) are deposited along the branch lines of pairs and wall contacts.
 # Tensors are six channels in the order of TENSOR_COMPONENTS: (00, 11, 22, 01, 02, 12) of the grid's axes.
 (VOLUME, MASS, NUMBER, MOM0, MOM1, MOM2, ANG_MOM, INERTIA, FILM, CONTACTS, BRIDGES, DIAMETER) = range(12)
 KINETIC = 12                # 6: Σ m v_a v_b
 FABRIC_CONTACT = 18         # 6: Σ over a particle's touching contacts of n_a n_b
 FABRIC_BRIDGE = 24          # 6: ... over its bridges
 BRIDGE = 30
-N_PARTICLE_CHANNELS = 31
-STRESS_CONTACT = 31         # 6: Σ f_a b_b over the branch line (elastic + dissipative + friction)
-STRESS_CAPILLARY = 37       # 6: the same for bridge forces
-N_CHANNELS = 43
+GRAIN_LIQUID = 31
+N_PARTICLE_CHANNELS = 32
+STRESS_CONTACT = 32         # 6: Σ f_a b_b over the branch line (elastic + dissipative + friction)
+STRESS_CAPILLARY = 38       # 6: the same for bridge forces
+N_CHANNELS = 44
+N_CHANNELS_BEFORE_GRAIN_LIQUID = 43   # the layout of recorders pickled before GRAIN_LIQUID (their acc is widened)
 TENSOR_COMPONENTS = {"rz": ("rr", "pp", "zz", "rp", "rz", "pz"), "xz": ("xx", "yy", "zz", "xy", "xz", "yz"),
                      "xyz": ("xx", "yy", "zz", "xy", "xz", "yz")}
 # the channels by name (FieldAccumulator.channels): MOM0..2 are the momentum components along the grid's
@@ -75,7 +78,7 @@ TENSOR_COMPONENTS = {"rz": ("rr", "pp", "zz", "rp", "rz", "pz"), "xz": ("xx", "y
 CHANNEL_NAMES = ("volume", "mass", "number", "momentum_0", "momentum_1", "momentum_2", "angular_momentum",
                  "inertia", "film", "contacts", "bridges", "diameter") \
     + tuple(f"kinetic_{c}" for c in range(6)) + tuple(f"fabric_contact_{c}" for c in range(6)) \
-    + tuple(f"fabric_bridge_{c}" for c in range(6)) + ("bridge",) \
+    + tuple(f"fabric_bridge_{c}" for c in range(6)) + ("bridge", "grain_liquid") \
     + tuple(f"stress_contact_{c}" for c in range(6)) + tuple(f"stress_capillary_{c}" for c in range(6))
 N_CLASSES = 32          # contact-number classes 0..31 (31 counts "31 or more")
 
@@ -308,15 +311,18 @@ def _add_dyad(fab, i, c0, n0, n1, n2):
 
 
 @njit(cache=True)
-def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, image, touch, bridge,
-               rotation, shift, gi, gf, acc, hist, zc, bc, fab, vir, n_stress, vals, u, kfirst, kcount, kidx, axw,
-               wbin, fb, fw):
+def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, image, touch, bridge, share,
+               rotation, shift, gi, gf, acc, hist, zc, bc, held, fab, vir, n_stress, vals, u, kfirst, kcount, kidx,
+               axw, wbin, fb, fw):
     """Add one snapshot's particle channels to the accumulators.
 
     Particles with inv_mass = 0 (fixed, rough-wall particles) are left out; a moving particle's contact
     and bridge counts and fabric include its pairs with fixed particles. Pair bridges (with at least one
     moving particle) put their liquid at the contact point x_i + n (r_i + s/2) (n the unit vector from i to
-    j's image, s the surface gap); particle-wall bridges count with the particle. ``hist[bin, Z]`` counts
+    j's image, s the surface gap); particle-wall bridges count with the particle. GRAIN_LIQUID puts each
+    moving particle's own liquid at its centre: its film, its wall bridges and its shares of its pair bridges
+    (``share`` (n_pairs, 2) m³, what i and j hold of each; ``held`` (n,) scratch for their sums), the way a
+    code that stores liquid per particle reports it. ``hist[bin, Z]`` counts
     the moving particles of contact number Z by the bin of their centre (for P(Z)). ``fab`` (n, 12) is
     scratch for each particle's Σ n n over its contacts and its bridges (cartesian); ``vir`` (n, 12) the
     stress shares at the particle centres that ``accumulate_stress`` left (its first n_stress channels are
@@ -326,6 +332,7 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
     for i in range(n):
         zc[i] = 0
         bc[i] = 0
+        held[i] = 0.0
         for c in range(12):
             fab[i, c] = 0.0
     wet = bridge.shape[0] > 0
@@ -356,6 +363,8 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
                 continue
             bc[i] += 1
             bc[j] += 1
+            held[i] += share[k, 0]
+            held[j] += share[k, 1]
             _add_dyad(fab, i, 6, n0, n1, n2)
             _add_dyad(fab, j, 6, m0, m1, n2)
             if inv_mass[i] == 0.0 and inv_mass[j] == 0.0:
@@ -408,6 +417,7 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
         for w in range(n_walls):
             wb += wall_bridge[i, w]
         vals[BRIDGE] = wb
+        vals[GRAIN_LIQUID] = film[i] + held[i] + wb
         _put_dyads(vals, vir, i, 0, c, s, 1.0)
         _to_grid(x, y, pos[i, 2], gi, gf, u)
         _weights(u, gi, gf, kfirst, kcount, kidx, axw, wbin)
@@ -701,6 +711,7 @@ class FieldAccumulator:
         grid = self.grid
         self.zc = np.zeros(n_particles, np.int32)
         self.bc = np.zeros(n_particles, np.int32)
+        self._held = np.zeros(n_particles)
         self._fab = np.zeros((n_particles, 12))
         self._vir = np.zeros((n_particles, 12))
         self._stress_scratch = (np.zeros(12), np.zeros(12), np.zeros((POINT_BUFFER, 15)))
@@ -716,6 +727,7 @@ class FieldAccumulator:
         self._film0 = np.zeros(n_particles)
         self._walls0 = np.zeros((n_particles, 0))
         self._empty_f = np.zeros(0)
+        self._no_shares = np.zeros((0, 2))
         self._identity = (np.tile([1.0, 0.0], (27, 1)), np.zeros((27, 3)))
         self._pair_f = (np.zeros((0, 3)), np.zeros((0, 3)))
         self._wall_f = (np.zeros((n_particles, 0, 3)),) * 3
@@ -726,6 +738,10 @@ class FieldAccumulator:
 
     def __setstate__(self, state):
         self.grid, self.acc, self.hist, self.n_snapshots = (state[k] for k in ("grid", "acc", "hist", "n_snapshots"))
+        if self.acc.shape[-1] == N_CHANNELS_BEFORE_GRAIN_LIQUID:     # pickled before the GRAIN_LIQUID channel:
+            old = self.acc                                           # NaN where snapshots went without it
+            self.acc = np.insert(old, GRAIN_LIQUID, 0.0, axis=-1)
+            self.acc[self.n_snapshots > 0, :, GRAIN_LIQUID] = np.nan
         self._allocate_scratch(state["n_particles"])
 
     @property
@@ -738,10 +754,12 @@ class FieldAccumulator:
 
     def add(self, pos, vel, radius, inv_mass, film=None, wall_bridge=None, start=None, partner=None, image=None,
             touch=None, bridge=None, rotation=None, shift=None, contact=None, capillary=None, wall_contact=None,
-            wall_capillary=None, wall_branch=None, window=0):
-        """Add one snapshot given as arrays (pairs as a half list in CSR form, as ``sim.NL``; the pairs' forces
-        on i ``contact``, ``capillary`` (n_pairs, 3) [N] and the walls' ``wall_contact``, ``wall_capillary``,
-        ``wall_branch`` (N, W, 3) as wetdem.contact_forces gives them: zero when not given)."""
+            wall_capillary=None, wall_branch=None, share=None, window=0):
+        """Add one snapshot given as arrays (pairs as a half list in CSR form, as ``sim.NL``; the bridges'
+        volumes ``bridge`` (n_pairs,) and the parts of them i and j hold ``share`` (n_pairs, 2) [m³], halves
+        when not given; the pairs' forces on i ``contact``, ``capillary`` (n_pairs, 3) [N] and the walls'
+        ``wall_contact``, ``wall_capillary``, ``wall_branch`` (N, W, 3) as wetdem.contact_forces gives them:
+        zero when not given)."""
         n = len(radius)
         if start is None:
             start = np.zeros(n + 1, np.int64)
@@ -771,8 +789,10 @@ class FieldAccumulator:
                    self._film0 if film is None else np.asarray(film, float),
                    self._walls0 if wall_bridge is None else np.asarray(wall_bridge, float),
                    start, partner, image, touch, self._empty_f if bridge is None else np.asarray(bridge, float),
-                   rotation, shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, self._vir,
-                   n_stress, *self._scratch())
+                   self._no_shares if bridge is None else (np.repeat(0.5 * np.asarray(bridge, float)[:, None], 2, 1)
+                                                           if share is None else np.asarray(share, float)),
+                   rotation, shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._held, self._fab,
+                   self._vir, n_stress, *self._scratch())
         self.n_snapshots[window] += 1
 
     def add_simulation(self, sim, window=0):
@@ -791,9 +811,9 @@ class FieldAccumulator:
                           *self._scratch())
         accumulate(P.pos, P.vel, P.radius, P.inv_mass, self._film0 if liquid is None else liquid.film,
                    wall_bridge, NL.start, NL.j, NL.image, NL.touch,
-                   NL.bridge if sim.wet else self._empty_f, rotation, shift,
-                   self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._fab, self._vir, n_stress,
-                   *self._scratch())
+                   NL.bridge if sim.wet else self._empty_f, NL.share if sim.wet else self._no_shares, rotation,
+                   shift, self.grid.gi, self.grid.gf, acc, hist, self.zc, self.bc, self._held, self._fab, self._vir,
+                   n_stress, *self._scratch())
         self.n_snapshots[window] += 1
 
     def _forces(self, sim, wall_bridge):
@@ -1248,6 +1268,11 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     put("liquid_volume", liquid, "m3", "film + bridge liquid volume in the bin")
     put("liquid_volume_film", ch["film"], "m3", "film liquid volume in the bin")
     put("liquid_volume_bridge", ch["bridge"], "m3", "bridge liquid volume in the bin")
+    ratio("water_content_grain", _ratio(ch["grain_liquid"], ch["volume"]), "1",
+          "water content with each grain's own liquid (film + its shares of its bridges + its wall bridges) at its "
+          "centre, per solid volume")
+    put("liquid_volume_grain", ch["grain_liquid"], "m3",
+        "each grain's own liquid (film + its shares of its bridges + its wall bridges) binned at its centre")
     ratio("coordination_number", _ratio(ch["contacts"], ch["number"]), "1",
           "touching particle-particle contacts per particle")
     ratio("wet_coordination_number", _ratio(ch["bridges"], ch["number"]), "1",

@@ -82,11 +82,39 @@ def _client(scheduler, workers):
     return Client(cluster), cluster
 
 
+def _kept(study, runs, results):
+    """The complete runs among ``runs`` (those an --only invocation left out) and their settlings, as the
+    results of skipped runs, checked as a run would check them (same inputs, done.json and study.nc there);
+    ``results``: this invocation's, for the settlings and matched runs it made. Nothing runs."""
+    done = {res["name"]: res for res in results if res.get("status") == "complete"}
+    kept = []
+    for run in runs:
+        settled = None
+        if study["settle"]["enabled"]:
+            name = settle_name(run["seed"])
+            if name not in done:
+                found = settle_task(study, run["seed"], check_only=True)
+                if found is None:
+                    continue
+                done[name] = found
+                kept.append(found)
+            settled = done[name]
+        matched = done.get(run["match"]) if run["match"] else None
+        if run["match"] and matched is None:
+            continue
+        found = run_task(study, run, settled, matched, check_only=True)
+        if found is not None and found.get("status") == "complete":
+            done[run["name"]] = found
+            kept.append(found)
+    return kept
+
+
 def run_study(study, scheduler=None, workers=None, only=None, progress=True, stream=None):
     """Run (or complete) a study on dask.distributed; returns the list of result dicts (the settlings first) and
-    writes the combined file. ``only``: run just these run names (and what they depend on)."""
+    writes the combined file. ``only``: run just these run names (and what they depend on); the combined file
+    and the summary still hold every complete run of the study (``_kept``)."""
     from dask.distributed import as_completed
-    runs = plan(study)
+    every = runs = plan(study)
     if only:
         wanted = set(only)
         unknown = wanted - {r["name"] for r in runs}
@@ -131,7 +159,11 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
         client.close()
         if cluster is not None:
             cluster.close()
-    order = settles + [r["name"] for r in runs]
+    if only:
+        results += _kept(study, [r for r in every if r not in runs], results)
+        seeds = sorted({r["seed"] for r in every}, key=lambda seed: -1 if seed is None else seed)
+        settles = [settle_name(seed) for seed in seeds] if study["settle"]["enabled"] else []
+    order = settles + [r["name"] for r in every]
     results.sort(key=lambda res: order.index(res["name"]) if res["name"] in order else len(order))
     combined = combine(study, [r for r in results if r.get("status") == "complete" and r["name"] not in settles])
     write_summary(study, results, combined)

@@ -28,8 +28,9 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
     numbers, in_band, outside, profile = run_numbers(ds)
     wb, wo = numbers["water_content_band"], numbers["water_content_outside"]
     h, rc, wd = numbers["surface_height"], numbers["surface_band_centre"], numbers["surface_band_width"]
-    times, wsolid, wliquid, wcontacts, wnumber = windows.arrays()
+    times, wsolid, wliquid, wgrain, wcontacts, wnumber = windows.arrays()
     wc_map, series, total, coord_band = window_numbers(wsolid, wliquid, wcontacts, wnumber, in_band, outside)
+    grain_map, grain_series, _, _ = window_numbers(wsolid, wgrain, wcontacts, wnumber, in_band, outside)
 
     sweep_coords = sweep_coords or {}
     lead = ("mode", "dialect", "bridge_volume") + tuple(sweep_coords)
@@ -60,6 +61,10 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
                                      "(fields window)"),
         "water_content_band_mean": scalar(wb, "1", "liquid / solid volume in the shear band (fields window)"),
         "water_content_outside_mean": scalar(wo, "1", "liquid / solid volume outside the band (fields window)"),
+        "water_content_grain_band_mean": scalar(numbers["water_content_grain_band"], "1", "the same in the band, "
+                                                "each grain's own liquid at its centre (fields window)"),
+        "water_content_grain_outside_mean": scalar(numbers["water_content_grain_outside"], "1", "the same outside "
+                                                   "the band, each grain's own liquid at its centre"),
         "surface_height": scalar(h, "m", "surface height (r-averaged solid fraction at half its bulk value)"),
         "surface_band_centre": scalar(rc, "m", "R_c of the erf fit of the surface omega/Omega profile"),
         "surface_band_width": scalar(wd, "m", "W of the erf fit of the surface omega/Omega profile"),
@@ -72,6 +77,13 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
                                        "fields window) per time window"}),
         "water_content_outside_window": (lead + ("time_window",), series[:, 1].reshape(ones + (-1,)),
                                          {"units": "1", "long_name": "water content outside the band per window"}),
+        "water_content_grain_window": (lead + ("time_window", "r", "z"), grain_map.reshape(ones + grain_map.shape),
+                                       {"units": "1", "long_name": "water content in consecutive time windows, each "
+                                        "grain's own liquid (film + its shares of its bridges) at its centre"}),
+        "water_content_grain_band_window": (lead + ("time_window",), grain_series[:, 0].reshape(ones + (-1,)),
+                                            {"units": "1", "long_name": "the same in the shear band per window"}),
+        "water_content_grain_outside_window": (lead + ("time_window",), grain_series[:, 1].reshape(ones + (-1,)),
+                                               {"units": "1", "long_name": "the same outside the band per window"}),
         "water_content_all_window": (lead + ("time_window",), total.reshape(ones + (-1,)),
                                      {"units": "1", "long_name": "water content of all binned particles per window"}),
         "coordination_band_window": (lead + ("time_window",), coord_band.reshape(ones + (-1,)),

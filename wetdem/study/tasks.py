@@ -72,11 +72,13 @@ def _start_threads():
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 
-def settle_task(study, seed=None):
+def settle_task(study, seed=None, check_only=False):
     """Settle the scene once, dry, with the walls at rest; writes OUT/settle/settled.npz (in a study with
     seeds: one filling per seed, OUT/settle-s<seed>/settled.npz, from simulation.seed = seed). Returns a
-    result dict (status complete or failed; with ``skipped`` when it was already there)."""
-    _start_threads()
+    result dict (status complete or failed; with ``skipped`` when it was already there). ``check_only``:
+    run nothing; the complete settling's result, or None when there is none."""
+    if not check_only:
+        _start_threads()
     name = settle_name(seed)
     try:
         folder = os.path.join(study["out"], name)
@@ -95,6 +97,8 @@ def settle_task(study, seed=None):
         path = os.path.join(folder, "settled.npz")
         if done is not None and os.path.isfile(path):
             return dict(done["result"], start=path, skipped=True)
+        if check_only:
+            return None
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         t0 = time.perf_counter()
@@ -113,10 +117,12 @@ def settle_task(study, seed=None):
         return failure_result(name, exc)
 
 
-def run_task(study, run, settled=None, matched=None):
+def run_task(study, run, settled=None, matched=None, check_only=False):
     """One run of the study (in a worker process): returns a result dict (status complete, or failed with
-    the error; ``skipped`` when an identical complete run was already there). Never raises."""
-    _start_threads()
+    the error; ``skipped`` when an identical complete run was already there). Never raises. ``check_only``:
+    run nothing; the identical complete run's result, or None when there is none."""
+    if not check_only:
+        _start_threads()
     name = run["name"]
     try:
         if settled is not None and settled.get("status") != "complete":
@@ -143,6 +149,8 @@ def run_task(study, run, settled=None, matched=None):
         done = _read_done(folder, key_of)
         if done is not None and os.path.isfile(os.path.join(folder, "study.nc")):
             return dict(done["result"], skipped=True)
+        if check_only:
+            return None
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         result = _simulate(study, run, scene, folder, key)

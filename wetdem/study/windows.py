@@ -27,12 +27,14 @@ class LiquidWindows:
         self.acc.add_simulation(sim, k)
 
     def arrays(self):
-        """(times, solid volume, liquid volume, contacts, particles), the last four shaped (window, r, z),
-        per snapshot averages."""
+        """(times, solid volume, liquid volume, grains' own liquid, contacts, particles), the last five shaped
+        (window, r, z), per snapshot averages (liquid volume: bridges at their contact points; grains' own
+        liquid: film + shares at the grain's centre, wetdem.fields.GRAIN_LIQUID)."""
         chans = [self.acc.channels(k) for k in range(self.n)]
 
         def stack(name):
             return np.stack([ch[name][:, 0, :] for ch in chans])
 
         times = self.window * (np.arange(self.n) + 0.5)
-        return times, stack("volume"), stack("film") + stack("bridge"), stack("contacts"), stack("number")
+        return (times, stack("volume"), stack("film") + stack("bridge"), stack("grain_liquid"), stack("contacts"),
+                stack("number"))
