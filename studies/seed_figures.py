@@ -37,12 +37,16 @@ def depletion(table, folder):
                 continue
             windows = [obs[key] for obs in have]
             strain = np.mean([w["time"] * obs["strain_rate_band"] for w, obs in zip(windows, have)], axis=0)
-            mean, se, n = mean_se([w["difference"] for w in windows])
-            if n == 0:
+            # window by window over the seeds that have it (a run resumed from a checkpoint made before the
+            # per-grain channel has it only in the windows after the resume)
+            per_window = [mean_se([w["difference"][k] for w in windows]) for k in range(len(strain))]
+            mean, se, counts = (np.array(v, float) for v in zip(*per_window))
+            if counts.max() == 0:
                 continue
             style = "s--" if cond.startswith("migration") else "o-"
-            ax.errorbar(strain, 100 * mean, yerr=None if n < 2 else 100 * se, fmt=style, ms=3, lw=1, capsize=2,
-                        color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
+            n = f"{counts.min():.0f}" if counts.min() == counts.max() else f"{counts.min():.0f}–{counts.max():.0f}"
+            ax.errorbar(strain, 100 * mean, yerr=np.where(counts > 1, 100 * se, np.nan), fmt=style, ms=3, lw=1,
+                        capsize=2, color="crimson" if "dry walls" in cond else color, label=f"{cond} ({n})")
             end, end_se, n_end = mean_se([obs[end_key] for obs in have])
             sigmas = abs(end) / end_se if n_end > 1 and end_se > 0 else math.nan
             lines.append(f"- {cond}, {label}: band − outside, away from the walls, over the last quarter of the "
@@ -52,13 +56,55 @@ def depletion(table, folder):
         ax.axhline(0, color="grey", lw=0.6)
         ax.set_xlabel("strain in the band γ")
         ax.set_title(label, fontsize=9)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("water content, band − outside [%]")
     fig.suptitle("liquid depletion of the shear band, away from the walls (mean ± SE over seeds)", fontsize=9)
     fig.tight_layout()
     fig.savefig(os.path.join(folder, "depletion.png"), dpi=DPI)
     plt.close(fig)
+    return lines
+
+
+def saturating(strain, start, end, scale):
+    """Δ(γ) = Δ_∞ + (Δ_0 − Δ_∞) exp(−γ/γ_0): a depletion that approaches a steady value over γ_0 strain units,
+    the shape of Mani et al.'s diffusion picture (PRL 108 (2012) 248001: liquid driven out of the band by the
+    gradient of the rupture rate, a steady profile after tens of strain units)."""
+    return end + (start - end) * np.exp(-strain / scale)
+
+
+def approach(table):
+    """A line per wet condition and binning: ``saturating`` fitted to each seed's band − outside windows
+    (scipy.optimize.curve_fit), its Δ_∞ and γ_0 as mean ± SE over the seeds (a seed's windows are correlated in
+    time, so the seeds, not the windows, give the error); γ_0 beyond the run's strain means still unsaturated."""
+    from scipy.optimize import curve_fit
+    lines = []
+    for cond, runs in table.items():
+        if cond.startswith("dry"):
+            continue
+        for key, label in (("water_windows", "bridges at their middles"),
+                           ("water_windows_grain", "each grain's liquid at its centre")):
+            fits = []
+            for obs in runs:
+                windows = obs.get(key)
+                if windows is None or not np.all(np.isfinite(windows["difference"])):
+                    continue
+                strain = windows["time"] * obs["strain_rate_band"]
+                d = windows["difference"]
+                try:
+                    p, _ = curve_fit(saturating, strain, d, p0=(d[0], d[-1], 0.3 * strain[-1]),
+                                     bounds=([-1, -1, 0.1], [1, 1, 100 * strain[-1]]))
+                except RuntimeError:
+                    continue
+                fits.append((p, strain[-1]))
+            if not fits:
+                continue
+            end = mean_se([p[1] for p, _ in fits])
+            scale = mean_se([p[2] for p, _ in fits])
+            longest = max(g for _, g in fits)
+            lines.append(f"- {cond}, {label}: Δ_∞ = {fmt(*end, 100.0)} % points, γ_0 = {fmt(*scale, 1.0)} strain "
+                         "units" + (f" (beyond the runs' {longest:.0f}: not yet steady)" if scale[0] > longest else ""))
     return lines
 
 

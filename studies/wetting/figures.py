@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from observables import OBSERVABLES, load_runs, markdown_table, mean_se  # noqa: E402
-from seed_figures import DPI, contact_numbers, depletion, surface_profiles  # noqa: E402
+from seed_figures import DPI, approach, contact_numbers, depletion, surface_profiles  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "..", "results")
@@ -91,7 +91,7 @@ def main(*folders):
     if not table:
         sys.exit("no complete runs under " + ", ".join(folders or DEFAULT))
     text = markdown_table(table)
-    lines = depletion(table, FIG)
+    lines = depletion(table, FIG) + approach(table)
     surface_profiles(table, FIG)
     contact_numbers(table, FIG)
     against_volume(table)
