@@ -3,10 +3,11 @@
     python studies/binning.py                                              # the peers-cell runs below
     python studies/binning.py studies/results/wetting migration-wetdem-20nl studies/wetting/figures
 
-wetdem's fields put a bridge's liquid at its middle (wetdem.fields.accumulate); the peers' read-back puts each
-grain's whole liquid, its film and its shares of its bridges, at the grain's centre (wetdem.peers.cell.cell_fields,
-as LIGGGHTS' surfaceLiquidContent holds it). This takes the final state of each wetdem run RUN-sK (checkpoint.npz,
-bridges and shares included; committed for these runs), bins its liquid both ways on the run's own grid, and gives
+wetdem's water_content puts a bridge's liquid at its middle; the peers' read-back puts each grain's whole liquid, its
+film and its shares of its bridges, at the grain's centre (wetdem.peers.cell.cell_fields, as LIGGGHTS'
+surfaceLiquidContent holds it), as wetdem's water_content_grain does (docs/fields.md). This takes the final state of
+each wetdem run RUN-sK (checkpoint.npz, bridges and shares included; committed for these runs), bins its liquid both
+ways on the run's own grid, and gives
 the water content in and outside the band away from the walls (the run's own band, studies/observables.py's
 interior) for each, and their difference: the part of a peer − wetdem difference that the binning alone makes, one
 snapshot per seed. Writes FIGURES/binning-RUN.md and binning-RUN.json (defaults: the runs
@@ -14,13 +15,11 @@ migration-liggghts-20nl in studies/results/shear-rate, which LIGGGHTS' migration
 studies/peers-cell/figures).
 """
 import json
-import math
 import os
 import re
 import sys
 import warnings
 
-import numpy as np
 import xarray as xr
 
 import wetdem
@@ -32,20 +31,6 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 RUNS = os.path.join(HERE, "results", "shear-rate")
 RUN = "migration-liggghts-20nl"
 FIGURES = os.path.join(HERE, "peers-cell", "figures")
-
-
-def grain_liquid(sim):
-    """Each particle's film plus its shares of its bridges [m^3] (the stored order)."""
-    nl, liquid = sim.NL, sim.liquid
-    out = liquid.film.copy()
-    n_pairs = int(nl.start[-1])
-    i = np.repeat(np.arange(len(out)), np.diff(nl.start))
-    np.add.at(out, i, nl.share[:n_pairs, 0])
-    np.add.at(out, nl.j[:n_pairs], nl.share[:n_pairs, 1])
-    held = nl.bridge[:n_pairs].sum()
-    if not math.isclose(nl.share[:n_pairs].sum(), held, rel_tol=1e-12):
-        sys.exit(f"binning.py: the shares add up to {nl.share[:n_pairs].sum()!r} m^3, the bridges to {held!r}")
-    return out
 
 
 def water_numbers(water, run_ds):
@@ -64,15 +49,12 @@ def seed_numbers(folder):
         sim = wetdem.Simulation(wetdem.load_scene(os.path.join(folder, "scene.toml"), {
             "particles.start": os.path.join(folder, "checkpoint.npz"), "simulation.progress": False}))
     grid = grid_for(sim)
-    per, P, NL = sim.periodic, sim.P, sim.NL
-    own = FieldAccumulator(grid, len(P.radius))
-    own.add_simulation(sim)
-    grains = FieldAccumulator(grid, len(P.radius))
-    grains.add(P.pos, P.vel, P.radius, P.inv_mass, film=grain_liquid(sim), start=NL.start, partner=NL.j,
-               image=NL.image, touch=NL.touch, rotation=per.rotation, shift=per.shift)
+    acc = FieldAccumulator(grid, len(sim.P.radius))
+    acc.add_simulation(sim)
+    fields = fields_dataset(grid, acc).isel(bridge_volume=0)
     out = {}
-    for name, acc in (("bridge_middle", own), ("grain_centre", grains)):
-        water = fields_dataset(grid, acc)["water_content"].isel(bridge_volume=0).transpose("r", "z").values
+    for name, var in (("bridge_middle", "water_content"), ("grain_centre", "water_content_grain")):
+        water = fields[var].transpose("r", "z").values
         if water.shape != (run_ds.sizes["r"], run_ds.sizes["z"]):
             sys.exit(f"binning.py: {folder}: the state's grid {water.shape} is not the run's")
         out[name] = water_numbers(water, run_ds)
