@@ -409,7 +409,8 @@ def test_contact_number_probability_in_and_outside_the_band():
     z_p = np.bincount(pairs[touch == 1].ravel(), minlength=n)
     grid = FieldGrid("rz", [(0.015, 0.11), (0.0, alpha), (0.0, 0.03)], [19, 1, 3], "centre")
     acc = FieldAccumulator(grid, n)
-    acc.add(pos, vel, radius, np.ones(n), None, None, start, partner, None, touch)
+    film = rng.uniform(0.0, 1e-11, n)
+    acc.add(pos, vel, radius, np.ones(n), film, None, start, partner, None, touch)
     ds = fields_dataset(grid, acc, omega=omega_cell)
     centre = ds["band_centre"].squeeze().values
     fitted_w = ds["band_width"].squeeze().values
@@ -426,6 +427,14 @@ def test_contact_number_probability_in_and_outside_the_band():
     np.testing.assert_array_equal(counts.sel(zone="band")[:20], np.bincount(z_p[in_band], minlength=20)[:20])
     for zone in ("all", "band", "outside"):
         assert float(ds["contact_number_probability"].sel(zone=zone).sum()) == pytest.approx(1.0, abs=1e-14)
+    # the run's numbers: the grains' liquid over their volume in and outside the band; NaN when it is unknown
+    from wetdem.analysis import run_numbers
+    numbers = run_numbers(ds)[0]
+    volume = 4 / 3 * np.pi * radius ** 3
+    for zone, sel in (("band", in_band), ("outside", ~in_band)):
+        assert numbers[f"water_content_grain_{zone}"] == pytest.approx(film[sel].sum() / volume[sel].sum(), rel=1e-12)
+    unknown = ds.assign(liquid_volume_grain=ds["liquid_volume_grain"] * np.nan)
+    assert np.isnan(run_numbers(unknown)[0]["water_content_grain_band"])
 
 
 # ---- the recorder in a simulation ------------------------------------------------------------------------

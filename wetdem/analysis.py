@@ -126,7 +126,8 @@ def run_numbers(ds):
     numbers: water_content (Σ binned liquid / Σ binned solid volume), water_content_band and
     water_content_outside (the same over the band bins of the fields' band_centre/band_width and over the
     bins outside it), water_content_grain_band and water_content_grain_outside (the same with the grains' own
-    liquid at their centres, liquid_volume_grain; NaN in fields without it), surface_height, surface_band_centre, surface_band_width (``surface_fit``) and
+    liquid at their centres, liquid_volume_grain; NaN in fields without it or with it unknown, NaN in every
+    bin), surface_height, surface_band_centre, surface_band_width (``surface_fit``) and
     mean_contact_number_<zone> (the mean of each zone's P(Z); NaN for an empty zone);
     in_band, outside: the (r, z) masks of the zones (False everywhere without a band);
     profile: the surface ω/Ω profile over r (NaN without omega_ratio).
@@ -145,9 +146,10 @@ def run_numbers(ds):
         in_band = outside = np.zeros((len(r), len(z)), bool)
     wb, wo = zone_water_content(liquid0, solid0, in_band, outside)
     numbers.update(water_content_band=wb, water_content_outside=wo)
-    if "liquid_volume_grain" in ds:
-        grain = np.nan_to_num(ds["liquid_volume_grain"].isel(bridge_volume=0).transpose("r", "z").values)
-        wb, wo = zone_water_content(grain, solid0, in_band, outside)
+    grain = ds["liquid_volume_grain"].isel(bridge_volume=0).transpose("r", "z").values \
+        if "liquid_volume_grain" in ds else None
+    if grain is not None and not np.isnan(grain).all():
+        wb, wo = zone_water_content(np.nan_to_num(grain), solid0, in_band, outside)
     else:
         wb = wo = math.nan
     numbers.update(water_content_grain_band=wb, water_content_grain_outside=wo)
