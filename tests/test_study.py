@@ -121,6 +121,9 @@ def test_study_end_to_end(cluster, tiny, capsys):
         mid, grain = (fixed[n].sel(bridge_volume=2e-11) for n in ("water_content_window", "water_content_grain_window"))
         np.testing.assert_array_equal(np.isfinite(grain.values), np.isfinite(mid.values))
         assert np.all(grain.max(["r", "z"]).values > 0)
+        # the band's surface fit per window (tests/test_windows.py checks the windows' flow and the fit)
+        assert fixed["surface_band_centre_window"].dims == ("bridge_volume", "time_window")
+        assert fixed["surface_band_width_window"].attrs["units"] == "m"
         done = json.loads((out / "fixed-wetdem-20nl" / "done.json").read_text())
         scene = tomllib.loads((out / "migration-wetdem-20nl" / "scene.toml").read_text())
         assert scene["liquid"]["water_content"] == pytest.approx(done["result"]["water_content"])

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from ..analysis import run_numbers, window_numbers
+from ..analysis import run_numbers, surface_fit, window_numbers
 
 MODE_LONG_NAME = ("fixed: fixed-volume bridges (bridge_volume 0 = dry); migration: films and bridges, initial "
                   "water content matched to the fixed run at bridge_volume")
@@ -31,6 +31,9 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
     times, wsolid, wliquid, wgrain, wcontacts, wnumber = windows.arrays()
     wc_map, series, total, coord_band = window_numbers(wsolid, wliquid, wcontacts, wnumber, in_band, outside)
     grain_map, grain_series, _, _ = window_numbers(wsolid, wgrain, wcontacts, wnumber, in_band, outside)
+    r, z = ds["r"].values, ds["z"].values
+    surface_window = np.array([surface_fit(ratio, phi, r, z)[2:] for phi, ratio in
+                               zip(*windows.flow(ds.attrs["cell_angular_velocity"]))]).reshape(len(times), 2)
 
     sweep_coords = sweep_coords or {}
     lead = ("mode", "dialect", "bridge_volume") + tuple(sweep_coords)
@@ -86,6 +89,12 @@ def study_dataset(ds, windows, mode, dialect, coord, initial, cost, study_name, 
                                                {"units": "1", "long_name": "the same outside the band per window"}),
         "water_content_all_window": (lead + ("time_window",), total.reshape(ones + (-1,)),
                                      {"units": "1", "long_name": "water content of all binned particles per window"}),
+        "surface_band_centre_window": (lead + ("time_window",), surface_window[:, 0].reshape(ones + (-1,)),
+                                       {"units": "m", "long_name": "R_c of the erf fit of the surface omega/Omega "
+                                        "profile per time window"}),
+        "surface_band_width_window": (lead + ("time_window",), surface_window[:, 1].reshape(ones + (-1,)),
+                                      {"units": "m", "long_name": "W of the erf fit of the surface omega/Omega "
+                                       "profile per time window"}),
         "coordination_band_window": (lead + ("time_window",), coord_band.reshape(ones + (-1,)),
                                      {"units": "1", "long_name": "coordination number in the band per window"}),
     }

@@ -7,9 +7,9 @@ from ..fields import FieldAccumulator
 
 
 class LiquidWindows:
-    """Observer: the fields' liquid, solid volume and contacts accumulated in consecutive time windows
+    """Observer: the fields' liquid, solid volume, contacts and flow accumulated in consecutive time windows
     (one FieldAccumulator with a window each on the run's grid), for water content in the band vs outside
-    over time."""
+    and the band's position over time."""
 
     def __init__(self, sim, grid, duration, window, interval):
         self.interval_steps = max(1, round(interval / sim.dt))
@@ -38,3 +38,19 @@ class LiquidWindows:
         times = self.window * (np.arange(self.n) + 0.5)
         return (times, stack("volume"), stack("film") + stack("bridge"), stack("grain_liquid"), stack("contacts"),
                 stack("number"))
+
+    def flow(self, omega):
+        """(solid fraction, ω/Ω), each shaped (window, r, z): the particle volume per bin volume and the
+        angular velocity Σ m (x v_y − y v_x) / Σ m (x² + y²) over the cell's rotation rate ``omega`` = Ω
+        [rad/s], per window (NaN where a bin holds no particle; all NaN when Ω = 0)."""
+        bin_volume = self.acc.grid.bin_volume()[:, 0, :]
+        solid, ratio = [], []
+        for k in range(self.n):
+            ch = self.acc.channels(k)
+            inertia = ch["inertia"][:, 0, :]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                spin = np.where(inertia > 0, ch["angular_momentum"][:, 0, :] / np.where(inertia > 0, inertia, 1.0),
+                                np.nan)
+            solid.append(ch["volume"][:, 0, :] / bin_volume)
+            ratio.append(spin / omega if omega != 0.0 else np.full_like(spin, np.nan))
+        return np.stack(solid), np.stack(ratio)
