@@ -144,6 +144,9 @@ def observables(folder):
     if cond.startswith("migration"):
         total = ser["liquid_total"].values
         out["liquid_drift"] = float(np.max(np.abs(total - total[0])) / total[0])
+    if "surface_band_centre_window" in ds:
+        out["band_windows"] = {"time": ds["time_window"].values, "R_c": ds["surface_band_centre_window"].values,
+                               "W": ds["surface_band_width_window"].values}
     out["cost_s"] = float(ds["wall_time"])
     out["folder"] = folder
     coords = {name: ds[name].values.item() for name in ("dialect", "steps_per_contact", "seed") if name in ds.coords}

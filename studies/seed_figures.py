@@ -156,3 +156,51 @@ def contact_numbers(table, folder):
     fig.tight_layout()
     fig.savefig(os.path.join(folder, "contact_number.png"), dpi=DPI)
     plt.close(fig)
+
+
+def band_in_time(table, folder):
+    """The surface band's R_c and W per time window against strain (mean ± SE over the seeds that have the
+    windows), and a line per condition: ``saturating`` fitted to each seed's R_c(γ) and W(γ), its γ_0 as
+    mean ± SE over the seeds (the band is within 5 % of its steady value after 3 γ_0)."""
+    from scipy.optimize import curve_fit
+    lines = []
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(table), 1)))
+    for (cond, runs), color in zip(table.items(), colors):
+        have = [obs for obs in runs if "band_windows" in obs]
+        if not have:
+            continue
+        strain = np.mean([obs["band_windows"]["time"] * obs["strain_rate_band"] for obs in have], axis=0)
+        for ax, key in zip(axes, ("R_c", "W")):
+            mean, se, n = mean_se([obs["band_windows"][key] for obs in have])
+            if n == 0:
+                continue
+            ax.errorbar(strain, 1e3 * mean, yerr=None if n < 2 else 1e3 * se, fmt="o-", ms=3, lw=1, capsize=2,
+                        color=color, label=f"{cond} ({n})")
+            scales = []
+            for obs in have:
+                values = obs["band_windows"][key]
+                gamma = obs["band_windows"]["time"] * obs["strain_rate_band"]
+                ok = np.isfinite(values)
+                if ok.sum() < 4:
+                    continue
+                try:
+                    p, _ = curve_fit(saturating, gamma[ok], values[ok], p0=(values[ok][0], values[ok][-1], 0.2 * gamma[-1]),
+                                     bounds=([0, 0, 0.01], [1, 1, 100 * gamma[-1]]))
+                except RuntimeError:
+                    continue
+                scales.append(p[2])
+            if scales:
+                lines.append(f"- {cond}, surface {key}: steady value approached over γ_0 = {fmt(*mean_se(scales), 1.0)} "
+                             f"strain units (the runs reach {strain[-1]:.1f})")
+    for ax, label in zip(axes, ("surface $R_c$ [mm]", "surface $W$ [mm]")):
+        ax.set_xlabel("strain in the band γ")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7)
+    fig.suptitle("the surface band per time window (erf fit of each window's ω/Ω; mean ± SE over seeds)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(folder, "band_in_time.png"), dpi=DPI)
+    plt.close(fig)
+    return lines

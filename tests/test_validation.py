@@ -433,7 +433,7 @@ def test_model_and_study_files_load():
                 over["liquid.water_content"] = 0.01
             wetdem.load_scene(study["scene"], over)
             runs += 1
-    assert len(models) == 4 and len(studies) == 8 and runs > 10
+    assert len(models) == 4 and len(studies) == 9 and runs > 10
 
 
 def test_unsettled_packing_is_reported(tmp_path):

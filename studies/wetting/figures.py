@@ -8,8 +8,8 @@ Writes studies/wetting/figures/*.png and numbers.md (the tables quoted in docs/s
 observable of studies/observables.py per condition as mean ± standard error (n seeds); the liquid
 depletion of the band (band minus outside, away from the walls) against strain and at the end of the runs
 in units of its standard error (depletion.png); the surface velocity profiles (surface_profiles.png),
-P(Z) in and outside the band (contact_number.png), and R_c, W, mu_eff and the cohesion number against
-bridge volume (against_volume.png).
+P(Z) in and outside the band (contact_number.png), R_c, W, mu_eff and the cohesion number against
+bridge volume (against_volume.png), and the surface band per time window (band_in_time.png).
 """
 import os
 import sys
@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from observables import OBSERVABLES, load_runs, markdown_table, mean_se  # noqa: E402
-from seed_figures import DPI, approach, contact_numbers, depletion, surface_profiles  # noqa: E402
+from seed_figures import DPI, approach, band_in_time, contact_numbers, depletion, surface_profiles  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "..", "results")
@@ -91,7 +91,7 @@ def main(*folders):
     if not table:
         sys.exit("no complete runs under " + ", ".join(folders or DEFAULT))
     text = markdown_table(table)
-    lines = depletion(table, FIG) + approach(table)
+    lines = depletion(table, FIG) + approach(table) + band_in_time(table, FIG)
     surface_profiles(table, FIG)
     contact_numbers(table, FIG)
     against_volume(table)
