@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from observables import fmt, mean_se  # noqa: E402
+from observables import fmt, markdown_table, mean_se  # noqa: E402
 from wetdem.analysis import erf_profile  # noqa: E402
 
 DPI = 90
@@ -204,3 +204,14 @@ def band_in_time(table, folder):
     fig.savefig(os.path.join(folder, "band_in_time.png"), dpi=DPI)
     plt.close(fig)
     return lines
+
+
+def common_outputs(table, folder, lines):
+    """What every split-bottom study draws and writes: the surface profiles and P(Z) figures, and
+    ``folder``/numbers.md (the observables' table, then ``lines``), also printed."""
+    surface_profiles(table, folder)
+    contact_numbers(table, folder)
+    text = markdown_table(table) + "\n\n" + "\n".join(lines)
+    with open(os.path.join(folder, "numbers.md"), "w") as fh:
+        fh.write(text + "\n")
+    print(text)

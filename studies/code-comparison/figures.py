@@ -14,8 +14,8 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from observables import load_runs, markdown_table  # noqa: E402
-from seed_figures import contact_numbers, depletion, surface_profiles  # noqa: E402
+from observables import load_runs  # noqa: E402
+from seed_figures import common_outputs, depletion  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT = os.path.join(HERE, "..", "results", "wetting")
@@ -42,14 +42,8 @@ def main(folder=DEFAULT):
     table = groups(folder)
     if not table:
         sys.exit(f"no complete runs under {folder}")
-    text = markdown_table(table)
     lines = depletion(table, FIG)
-    surface_profiles(table, FIG)
-    contact_numbers(table, FIG)
-    with open(os.path.join(FIG, "numbers.md"), "w") as fh:
-        fh.write(text + "\n\n" + "\n".join(lines) + "\n")
-    print(text)
-    print("\n".join(lines))
+    common_outputs(table, FIG, lines)
 
 
 if __name__ == "__main__":

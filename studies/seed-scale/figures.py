@@ -22,8 +22,8 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from observables import load_runs, markdown_table, mean_se  # noqa: E402
-from seed_figures import DPI, band_in_time, contact_numbers, depletion, surface_profiles  # noqa: E402
+from observables import load_runs, mean_se  # noqa: E402
+from seed_figures import DPI, band_in_time, common_outputs, depletion  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT = os.path.join(HERE, "..", "results", "seed-scale")
@@ -96,14 +96,8 @@ def main(folder=DEFAULT):
     table = groups(folder) if os.path.isdir(folder) else {}
     if not table:
         sys.exit("no complete runs under " + folder)
-    text = markdown_table(table)
     lines = band_profile(table, FIG) + band_in_time(table, FIG) + depletion(table, FIG)
-    surface_profiles(table, FIG)
-    contact_numbers(table, FIG)
-    with open(os.path.join(FIG, "numbers.md"), "w") as fh:
-        fh.write(text + "\n\n" + "\n".join(lines) + "\n")
-    print(text)
-    print("\n".join(lines))
+    common_outputs(table, FIG, lines)
 
 
 if __name__ == "__main__":

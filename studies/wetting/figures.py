@@ -21,8 +21,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from observables import OBSERVABLES, load_runs, markdown_table, mean_se  # noqa: E402
-from seed_figures import DPI, approach, band_in_time, contact_numbers, depletion, surface_profiles  # noqa: E402
+from observables import OBSERVABLES, load_runs, mean_se  # noqa: E402
+from seed_figures import DPI, approach, band_in_time, common_outputs, depletion  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "..", "results")
@@ -90,15 +90,9 @@ def main(*folders):
     table = groups(folders or DEFAULT)
     if not table:
         sys.exit("no complete runs under " + ", ".join(folders or DEFAULT))
-    text = markdown_table(table)
     lines = depletion(table, FIG) + approach(table) + band_in_time(table, FIG)
-    surface_profiles(table, FIG)
-    contact_numbers(table, FIG)
     against_volume(table)
-    with open(os.path.join(FIG, "numbers.md"), "w") as fh:
-        fh.write(text + "\n\n" + "\n".join(lines) + "\n")
-    print(text)
-    print("\n".join(lines))
+    common_outputs(table, FIG, lines)
 
 
 if __name__ == "__main__":
