@@ -160,9 +160,9 @@ def contact_numbers(table, folder):
 
 def band_in_time(table, folder):
     """The surface band's R_c and W per time window against strain (mean ± SE over the seeds that have the
-    windows), and a line per condition: ``saturating`` fitted to each seed's R_c(γ) and W(γ), its γ_0 as
-    mean ± SE over the seeds (the band is within 5 % of its steady value after 3 γ_0)."""
-    from scipy.optimize import curve_fit
+    windows), and a line per condition: how far the first window lies from the second half of the run, and
+    the drift between the two halves after it (each seed's second-half mean minus its first-half mean, mean ±
+    SE over the seeds): a drift within its error means the band is steady after the first window."""
     lines = []
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8))
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(table), 1)))
@@ -171,28 +171,19 @@ def band_in_time(table, folder):
         if not have:
             continue
         strain = np.mean([obs["band_windows"]["time"] * obs["strain_rate_band"] for obs in have], axis=0)
+        half = len(strain) // 2
         for ax, key in zip(axes, ("R_c", "W")):
-            mean, se, n = mean_se([obs["band_windows"][key] for obs in have])
+            series = [obs["band_windows"][key] for obs in have]
+            mean, se, n = mean_se(series)
             if n == 0:
                 continue
             ax.errorbar(strain, 1e3 * mean, yerr=None if n < 2 else 1e3 * se, fmt="o-", ms=3, lw=1, capsize=2,
                         color=color, label=f"{cond} ({n})")
-            scales = []
-            for obs in have:
-                values = obs["band_windows"][key]
-                gamma = obs["band_windows"]["time"] * obs["strain_rate_band"]
-                ok = np.isfinite(values)
-                if ok.sum() < 4:
-                    continue
-                try:
-                    p, _ = curve_fit(saturating, gamma[ok], values[ok], p0=(values[ok][0], values[ok][-1], 0.2 * gamma[-1]),
-                                     bounds=([0, 0, 0.01], [1, 1, 100 * gamma[-1]]))
-                except RuntimeError:
-                    continue
-                scales.append(p[2])
-            if scales:
-                lines.append(f"- {cond}, surface {key}: steady value approached over γ_0 = {fmt(*mean_se(scales), 1.0)} "
-                             f"strain units (the runs reach {strain[-1]:.1f})")
+            first = mean_se([v[0] - np.nanmean(v[half:]) for v in series])
+            drift = mean_se([np.nanmean(v[half:]) - np.nanmean(v[1:half]) for v in series])
+            lines.append(f"- {cond}, surface {key}: the first window (strain 0–{strain[0] * 2:.1f}) "
+                         f"{fmt(*first, 1e3)} mm from the second half's mean; drift from the first half "
+                         f"(after it) to the second: {fmt(*drift, 1e3)} mm")
     for ax, label in zip(axes, ("surface $R_c$ [mm]", "surface $W$ [mm]")):
         ax.set_xlabel("strain in the band γ")
         ax.set_ylabel(label)
