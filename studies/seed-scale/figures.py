@@ -8,7 +8,8 @@ Writes studies/seed-scale/figures/: the seed's three figures (surface_profiles.p
 depletion.png: the water content of the band minus outside against strain), band_in_time.png (the surface
 R_c and W per 1 s window: when the band is steady), band_profile.png (R_c(z), W(z) with the surface law of
 Fenistein & van Hecke, Nature 425 (2003) 256, R_c = R_s (1 − (H/R_s)^(5/2))), and numbers.md (every
-observable of studies/observables.py per condition, the steadiness fits and the surface law).
+observable of studies/observables.py per condition, the band's drift between the run's halves and the
+surface law).
 """
 import os
 import sys
