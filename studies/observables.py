@@ -42,6 +42,11 @@ OBSERVABLES = {
     "depletion_grain_end": ("the same, each grain's liquid at its centre", "%", 100.0, "wet"),
 }
 
+def fenistein_centre(height, split_radius):
+    """Surface band centre R_c = R_s (1 − (H/R_s)^(5/2)) [m] (Fenistein & van Hecke, Nature 425 (2003) 256)."""
+    return split_radius * (1.0 - (height / split_radius) ** 2.5)
+
+
 def condition(ds):
     """'dry', 'fixed <V> nl' or 'migration <V> nl' (V the run's bridge volume, the matched one in migration)."""
     volume = float(ds["bridge_volume"]) * 1e12
@@ -100,6 +105,7 @@ def observables(folder):
     p = ds["contact_number_probability"]
     zc = ds["contact_number"].values
     out = {"surface_R_c": float(ds["surface_band_centre"]), "surface_W": float(ds["surface_band_width"]),
+           "surface_height": float(ds["surface_height"]),
            "R_c_z_profile": centre, "W_z_profile": width}
     for zone in ("band", "outside"):
         prob = p.sel(zone=zone).values

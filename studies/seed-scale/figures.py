@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from observables import load_runs, mean_se  # noqa: E402
+from observables import fenistein_centre, load_runs, mean_se  # noqa: E402
 from seed_figures import DPI, band_in_time, common_outputs, depletion  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -40,11 +40,6 @@ def groups(folder):
     return dict(sorted(out.items(), key=lambda kv: (ORDER[kv[0].split()[0]], kv[0])))
 
 
-def fenistein_centre(height, split_radius):
-    """Surface band centre R_c = R_s (1 − (H/R_s)^(5/2)) [m] (Fenistein & van Hecke 2003)."""
-    return split_radius * (1.0 - (height / split_radius) ** 2.5)
-
-
 def split_radius(obs):
     with open(os.path.join(obs["folder"], "scene.toml"), "rb") as fh:
         return float(tomllib.load(fh)["geometry"]["split_radius"])
@@ -59,9 +54,7 @@ def band_profile(table, folder):
     for (cond, runs), color in zip(table.items(), colors):
         with xr.open_dataset(os.path.join(runs[0]["folder"], "study.nc")) as ds:
             z = ds["z"].values
-            heights = [float(xr.open_dataset(os.path.join(obs["folder"], "study.nc"))["surface_height"].squeeze())
-                       for obs in runs]
-        h = float(np.mean(heights))
+        h = float(np.mean([obs["surface_height"] for obs in runs]))
         law = fenistein_centre(h, split_radius(runs[0]))
         for ax, key in zip(axes, ("R_c_z_profile", "W_z_profile")):
             values = np.array([obs[key] for obs in runs])        # NaN at heights without a fit (above H)

@@ -13,11 +13,16 @@ import json
 import os
 import time
 
+import sys
+
 import numpy as np
 
 import wetdem
 from wetdem.analysis import fit_band
 from wetdem.fields import FieldRecorder
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from observables import fenistein_centre  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MINI = os.path.join(HERE, "..", "..", "models", "split-bottom-mini.toml")
@@ -58,11 +63,6 @@ def one_height(count, shear, liquid_mode):
                 surface_width=None if surface is None else float(width[surface]),
                 surface_z=None if surface is None else float(z[surface]),
                 wall_settle_s=settled, wall_shear_s=sheared, shear_s=shear)
-
-
-def fenistein_centre(height, split_radius):
-    """Surface band centre R_c = R_s (1 − (H/R_s)^(5/2)) (Fenistein & van Hecke 2003)."""
-    return split_radius * (1.0 - (height / split_radius) ** 2.5)
 
 
 def main():
