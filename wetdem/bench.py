@@ -161,8 +161,8 @@ def _memory_bytes(sim):
     return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
 
 
-def measure(n, threads, steps, packing, liquid="none"):
-    """Particle-steps/s of one timed run (after a warm-up of 200 steps)."""
+def measure(n, threads, steps, packing, liquid="none", device="cpu"):
+    """Particle-steps/s of one timed run (after a warm-up of 200 steps) on ``device`` (simulation.device)."""
     import warnings
 
     import numba
@@ -170,13 +170,16 @@ def measure(n, threads, steps, packing, liquid="none"):
     numba.set_num_threads(threads)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = Simulation(bench_scene(n, start=packing, liquid=liquid), threads=threads)
+        scene = bench_scene(n, start=packing, liquid=liquid)
+        scene["simulation"]["device"] = device
+        sim = Simulation(scene, threads=threads)
     sim.advance(200)
     builds = sim.neighbor_builds
     t0 = time.perf_counter()
     sim.advance(steps)
     elapsed = time.perf_counter() - t0
-    return dict(code="wetdem" if liquid == "none" else f"wetdem-{liquid}", n=n, threads=threads, steps=steps,
+    return dict(code="wetdem" if liquid == "none" else f"wetdem-{liquid}", device=device, n=n, threads=threads,
+                steps=steps,
                 seconds=elapsed, bridges_per_particle=sim.n_bridges() / n,
                 particle_steps_per_s=n * steps / elapsed, us_per_particle_step=elapsed / (n * steps) * 1e6,
                 builds=sim.neighbor_builds - builds, contacts_per_particle=2 * sim.n_contacts() / n,
@@ -231,7 +234,7 @@ def _peer(name, packing, steps, threads, liquid="none", warmup=200):
     else:
         from .peers.yade import run_yade
         res = run_yade(packing, steps, threads=threads, liquid=liquid, warmup=warmup)
-    return dict(code=res["code"], n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
+    return dict(code=res["code"], device="cpu", n=res["n"], threads=threads, steps=steps, seconds=res["loop_seconds"],
                 particle_steps_per_s=res["particle_steps_per_s"], us_per_particle_step=res["us_per_particle_step"])
 
 
@@ -241,23 +244,24 @@ def same_scene_wetdem(code):
 
 
 def table(results):
-    """Markdown table of the medians per (code, N, threads), with the wetdem/peer ratio on the same scene
-    (wetdem's own conventions) and wet/dry for wetdem's wet scenes."""
+    """Markdown table of the medians per (code, device, N, threads), with the wetdem/peer ratio on the same
+    scene (wetdem's own conventions, on the cpu) and wet/dry for wetdem's wet scenes (on the same device)."""
     groups = {}
     for r in results:
-        groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r)
+        groups.setdefault((r["code"], r.get("device", "cpu"), r["n"], r["threads"]), []).append(r)
     med = {k: statistics.median(x["particle_steps_per_s"] for x in v) for k, v in groups.items()}
-    lines = ["| code | N | threads | particle-steps/s (median) | µs/particle-step | runs | wetdem/peer or wet/dry |",
-             "|---|---|---|---|---|---|---|"]
-    for (code, n, th), value in sorted(med.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0] != "wetdem")):
+    lines = ["| code | device | N | threads | particle-steps/s (median) | µs/particle-step | runs | "
+             "wetdem/peer or wet/dry |", "|---|---|---|---|---|---|---|---|"]
+    for (code, dev, n, th), value in sorted(med.items(), key=lambda kv: (kv[0][2], kv[0][3], kv[0][1],
+                                                                         kv[0][0] != "wetdem")):
         ratio = ""
         own = same_scene_wetdem(code)
-        if not code.startswith("wetdem") and (own, n, th) in med:
-            ratio = f"{med[(own, n, th)] / value:.2f}"
-        elif code.startswith("wetdem-") and ("wetdem", n, th) in med:
-            ratio = f"{value / med[('wetdem', n, th)]:.2f} of dry"
-        lines.append(f"| {code} | {n} | {th} | {value / 1e6:.2f} M | {1e6 / value:.3f} | {len(groups[(code, n, th)])}"
-                     f" | {ratio} |")
+        if not code.startswith("wetdem") and (own, "cpu", n, th) in med:
+            ratio = f"{med[(own, 'cpu', n, th)] / value:.2f}"
+        elif code.startswith("wetdem-") and ("wetdem", dev, n, th) in med:
+            ratio = f"{value / med[('wetdem', dev, n, th)]:.2f} of dry"
+        lines.append(f"| {code} | {dev} | {n} | {th} | {value / 1e6:.2f} M | {1e6 / value:.3f} | "
+                     f"{len(groups[(code, dev, n, th)])} | {ratio} |")
     return "\n".join(lines)
 
 
@@ -272,7 +276,7 @@ def main(args):
     for rep, n, th, peer, mode in interleaved(sizes, threads, runs, args.repeats):
         steps = args.steps or max(200, int(4e7 / n))
         if peer is None:
-            r = measure(n, th, steps, packings[n], mode)
+            r = measure(n, th, steps, packings[n], mode, args.device)
         else:
             r = _peer(peer, packings[n], steps, th, mode)
         r["repeat"] = rep

@@ -26,7 +26,8 @@ def cmd_run(args):
     interrupt.check()     # a signal while Python started (wetdem.interrupt.early) stops the run here
     if args.resume is not None:
         given = [name for name, v in (("SCENE", args.scene), ("--out", args.out), ("--set", args.set),
-                                      ("--duration", args.duration), ("--overwrite", args.overwrite)) if v]
+                                      ("--duration", args.duration), ("--overwrite", args.overwrite),
+                                      ("--device", args.device)) if v]
         if given:
             raise SceneError(given[0], "does not go with --resume DIR (the scene, its overrides and the duration "
                              "come from the run's checkpoint)")
@@ -35,7 +36,10 @@ def cmd_run(args):
         raise SceneError("SCENE", "wetdem run needs a scene file (or --resume DIR)")
     if args.out is None:
         raise SceneError("--out", "wetdem run needs an output folder: --out DIR")
-    return run_scene(args.scene, args.out, _parse_sets(args.set), duration=args.duration, threads=args.threads,
+    sets = _parse_sets(args.set)
+    if args.device is not None:
+        sets["simulation.device"] = args.device
+    return run_scene(args.scene, args.out, sets, duration=args.duration, threads=args.threads,
                      quiet=args.quiet, overwrite=args.overwrite)
 
 
@@ -77,6 +81,8 @@ def build_parser():
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene key (repeatable)")
     run.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scene's)")
     run.add_argument("--threads", type=int, default=None, help="numba threads (default: the scene's)")
+    run.add_argument("--device", choices=("cpu", "cuda"), default=None,
+                     help="where the time step runs (simulation.device; default: the scene's)")
     run.add_argument("--quiet", action="store_true", help="no progress output (phases, bars) on stderr")
     run.set_defaults(func=cmd_run)
     ins = sub.add_parser("inspect", help="summarise a wetdem netCDF file")
@@ -94,6 +100,8 @@ def build_parser():
     bench.add_argument("--threads", default="1,2", help="thread counts, comma separated")
     bench.add_argument("--steps", type=int, default=0, help="timed steps per run (default: about 4e7/N)")
     bench.add_argument("--repeats", type=int, default=3, help="repeats (medians are reported)")
+    bench.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
+                       help="where wetdem's runs take their steps (simulation.device)")
     bench.add_argument("--cache", default=os.path.join("studies", "benchmarks", "out"),
                        help="folder for the settled packings")
     bench.add_argument("--peers", default="", help="also run these codes on the same packings: liggghts, yade")

@@ -17,6 +17,7 @@ from numba import njit, prange
 from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
                          touching_needs_law, viscous_force, viscous_law, viscous_wall_force)
 from .contact.normal import linear_spring_dashpot
+from .contact.pair import sphere_contact
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .capillary_laws import effective_radius
@@ -99,33 +100,22 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                 if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
                     deferred += 1            # a stretched bridge
                 continue
-            dist = math.sqrt(dist2)
-            inv = 1.0 / dist
-            n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
-            overlap = rsum - dist
-            ai = ri - 0.5 * overlap
-            aj = radius[j] - 0.5 * overlap
+            rj = radius[j]
             vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
             wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
             if turned:
                 vj0, vj1 = _turn(cr, sr, vj0, vj1)
                 wj0, wj1 = _turn(cr, sr, wj0, wj1)
-            s0 = ai * wi0 + aj * wj0
-            s1 = ai * wi1 + aj * wj1
-            s2 = ai * wi2 + aj * wj2
-            # v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂
-            c0 = vi0 - vj0 - (s1 * n2 - s2 * n1)
-            c1 = vi1 - vj1 - (s2 * n0 - s0 * n2)
-            c2 = vi2 - vj2 - (s0 * n1 - s1 * n0)
-            vn = c0 * n0 + c1 * n1 + c2 * n2
             sj = species[j]
-            fn = linear_spring_dashpot(overlap, vn, kn_t[si, sj], gn_t[si, sj], tension)
+            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
+                d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
+                kn_t[si, sj], gn_t[si, sj], kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], tension, friction, xi, k, dt)
             F0, F1, F2 = fn * n0, fn * n1, fn * n2
             if bridge is not None:
                 volume = bridge[k]
                 if volume > 0.0:
                     if contact > 0.0:        # C R (as touching_bridge_force)
-                        fc = contact * effective_radius(ri, radius[j], convention)
+                        fc = contact * effective_radius(ri, rj, convention)
                         F0 -= fc * n0
                         F1 -= fc * n1
                         F2 -= fc * n2
@@ -136,15 +126,9 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                     deferred += 1
             touch[k] = 1
             if friction:
-                t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt,
-                                            kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], abs(fn))
                 F0 += t0
                 F1 += t1
                 F2 += t2
-                # torque on i: (−a_i n̂) × f_t ; on j: (a_j n̂) × (−f_t)
-                m0 = n1 * t2 - n2 * t1
-                m1 = n2 * t0 - n0 * t2
-                m2 = n0 * t1 - n1 * t0
                 tq[i, 0] -= ai * m0
                 tq[i, 1] -= ai * m1
                 tq[i, 2] -= ai * m2
@@ -449,6 +433,38 @@ def viscous_pass(P, F, NL, walls, periodic, liquid):
                                 force[c], torque[c], law)
 
 
+@njit(cache=True, inline="always")
+def kick_particle(i, f0, f1, f2, t0, t1, t2, halves, drift, rotate, h, dt, g0, g1, g2, pos, vel, omega, start,
+                  inv_mass, inv_inertia, carrier, walls):
+    """Particle i's ``halves`` half kicks v += h (F/m + g), ω += h τ/I (h = ½Δt; F = (f0, f1, f2) [N],
+    τ = (t0, t1, t2) [N m]) and, with ``drift``, x += Δt v (or the rigid motion of its carrier wall);
+    returns its squared displacement since the last neighbour build [m²] (0 without ``drift``)."""
+    im = inv_mass[i]
+    if im > 0.0:
+        for _ in range(halves):
+            vel[i, 0] += h * (f0 * im + g0)
+            vel[i, 1] += h * (f1 * im + g1)
+            vel[i, 2] += h * (f2 * im + g2)
+        if rotate:
+            ii = inv_inertia[i]
+            for _ in range(halves):
+                omega[i, 0] += h * t0 * ii
+                omega[i, 1] += h * t1 * ii
+                omega[i, 2] += h * t2 * ii
+    if not drift:
+        return 0.0
+    if walls is not None and im == 0.0 and carrier[i] >= 0:
+        carry_with_wall(walls, carrier[i], pos, vel, omega, i, dt)
+    else:
+        pos[i, 0] += dt * vel[i, 0]
+        pos[i, 1] += dt * vel[i, 1]
+        pos[i, 2] += dt * vel[i, 2]
+    e0 = pos[i, 0] - start[i, 0]
+    e1 = pos[i, 1] - start[i, 1]
+    e2 = pos[i, 2] - start[i, 2]
+    return e0 * e0 + e1 * e1 + e2 * e2
+
+
 @njit(cache=True, parallel=True)
 def kick(P, F, params, halves, drift, max_disp2, walls):
     """``halves`` (1 or 2) half kicks v += ½Δt (F/m + g) (and ω += ½Δt τ/I), one after the other: two
@@ -468,45 +484,22 @@ def kick(P, F, params, halves, drift, max_disp2, walls):
     for c in prange(n_chunks):
         largest = 0.0
         for i in range(bounds[c], bounds[c + 1]):
-            im = inv_mass[i]
-            if im > 0.0:
-                f0 = 0.0
-                f1 = 0.0
-                f2 = 0.0
+            f0, f1, f2, t0, t1, t2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            if inv_mass[i] > 0.0:
                 for b in range(n_chunks):      # chunks that do not write row i hold 0 there
                     if rows[b, 0] <= i < rows[b, 1]:
                         f0 += force[b, i, 0]
                         f1 += force[b, i, 1]
                         f2 += force[b, i, 2]
-                for _ in range(halves):
-                    vel[i, 0] += h * (f0 * im + g0)
-                    vel[i, 1] += h * (f1 * im + g1)
-                    vel[i, 2] += h * (f2 * im + g2)
                 if rotate:
-                    ii = inv_inertia[i]
-                    t0 = 0.0
-                    t1 = 0.0
-                    t2 = 0.0
                     for b in range(n_chunks):
                         if rows[b, 0] <= i < rows[b, 1]:
                             t0 += torque[b, i, 0]
                             t1 += torque[b, i, 1]
                             t2 += torque[b, i, 2]
-                    for _ in range(halves):
-                        omega[i, 0] += h * t0 * ii
-                        omega[i, 1] += h * t1 * ii
-                        omega[i, 2] += h * t2 * ii
-            if drift:
-                if walls is not None and im == 0.0 and carrier[i] >= 0:
-                    carry_with_wall(walls, carrier[i], pos, vel, omega, i, dt)
-                else:
-                    pos[i, 0] += dt * vel[i, 0]
-                    pos[i, 1] += dt * vel[i, 1]
-                    pos[i, 2] += dt * vel[i, 2]
-                e0 = pos[i, 0] - start[i, 0]
-                e1 = pos[i, 1] - start[i, 1]
-                e2 = pos[i, 2] - start[i, 2]
-                largest = max(largest, e0 * e0 + e1 * e1 + e2 * e2)
+            moved2 = kick_particle(i, f0, f1, f2, t0, t1, t2, halves, drift, rotate, h, dt, g0, g1, g2, pos, vel,
+                                   omega, start, inv_mass, inv_inertia, carrier, walls)
+            largest = max(largest, moved2)
         max_disp2[c] = largest
 
 

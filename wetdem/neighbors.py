@@ -41,12 +41,27 @@ def make_scratch(n, n_walls, n_chunks):
 
 @njit(cache=True)
 def layout_grid(pos, cell_size, periodic, grid):
-    """Choose the cell grid: cells no smaller than ``cell_size``, covering the particles (or the
-    periodic box along periodic axes), at most as many cells as ``grid`` holds (cells are enlarged
-    along open axes when the particles spread out). Returns the number of cells."""
-    n = pos.shape[0]
+    """Choose the cell grid for the centres ``pos`` (``shape_grid`` over their extent per axis). Returns the
+    number of cells."""
+    lo0, lo1, lo2 = np.inf, np.inf, np.inf
+    hi0, hi1, hi2 = -np.inf, -np.inf, -np.inf
+    for i in range(pos.shape[0]):
+        lo0, hi0 = min(lo0, pos[i, 0]), max(hi0, pos[i, 0])
+        lo1, hi1 = min(lo1, pos[i, 1]), max(hi1, pos[i, 1])
+        lo2, hi2 = min(lo2, pos[i, 2]), max(hi2, pos[i, 2])
+    return shape_grid(lo0, lo1, lo2, hi0, hi1, hi2, cell_size, periodic, grid)
+
+
+@njit(cache=True)
+def shape_grid(lo0, lo1, lo2, hi0, hi1, hi2, cell_size, periodic, grid):
+    """Choose the cell grid: cells no smaller than ``cell_size``, covering the centres (which lie within
+    (lo0, lo1, lo2) … (hi0, hi1, hi2) [m]) or the periodic box along periodic axes, at most as many cells as
+    ``grid`` holds (cells are enlarged along open axes when the particles spread out). Returns the number
+    of cells."""
     cap = grid.cell_start.shape[0] - 1
     size = cell_size
+    lower = (lo0, lo1, lo2)
+    upper = (hi0, hi1, hi2)
     while True:
         for a in range(3):
             wraps = False
@@ -57,13 +72,8 @@ def layout_grid(pos, cell_size, periodic, grid):
                 extent = periodic.length[a]
                 nc = max(1, int(extent / cell_size))
             else:
-                lo = np.inf
-                hi = -np.inf
-                for i in range(n):
-                    lo = min(lo, pos[i, a])
-                    hi = max(hi, pos[i, a])
-                grid.origin[a] = lo
-                extent = max(hi - lo, 0.0)
+                grid.origin[a] = lower[a]
+                extent = max(upper[a] - lower[a], 0.0)
                 nc = max(1, int(extent / size))
             grid.shape[a] = nc
             grid.size[a] = max(extent / nc, cell_size)
@@ -94,19 +104,25 @@ def _cell_coord(x, origin, size, nc):
     return c
 
 
+@njit(cache=True, inline="always")
+def cell_index(i, pos, origin, size, shape):
+    """The cell of particle i in the grid of ``origin`` [m], cell edges ``size`` [m] and ``shape`` cells per
+    axis (a centre outside the grid goes to the nearest cell)."""
+    cx = _cell_coord(pos[i, 0], origin[0], size[0], shape[0])
+    cy = _cell_coord(pos[i, 1], origin[1], size[1], shape[1])
+    cz = _cell_coord(pos[i, 2], origin[2], size[2], shape[2])
+    return (cz * shape[1] + cy) * shape[0] + cx
+
+
 @njit(cache=True)
 def bin_particles(pos, grid, n_cells):
     """Counting sort of the particles into the cells: ``grid.items`` lists them cell by cell."""
     n = pos.shape[0]
-    nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
     start = grid.cell_start
     for c in range(n_cells + 1):
         start[c] = 0
     for i in range(n):
-        cx = _cell_coord(pos[i, 0], grid.origin[0], grid.size[0], nx)
-        cy = _cell_coord(pos[i, 1], grid.origin[1], grid.size[1], ny)
-        cz = _cell_coord(pos[i, 2], grid.origin[2], grid.size[2], nz)
-        c = (cz * ny + cy) * nx + cx
+        c = cell_index(i, pos, grid.origin, grid.size, grid.shape)
         grid.cell_of[i] = c
         start[c + 1] += 1
     for c in range(n_cells):
@@ -280,6 +296,49 @@ def build_pairs(pos, radius, carrier, reach, grid, periodic, start, partner, ima
     return total
 
 
+@njit(cache=True)
+def carry_of(i_old, old_start, old_touch, old_j, old_image, old_xi, old_bridge, old_share, new_touch, new_j,
+             new_start, new_xi, new_bridge, new_share, new_of_old, reorder, friction, rotation, wet):
+    """``carry_history`` for the pairs of old particle i_old; returns how many of them the new list lacks."""
+    missing = 0
+    for k in range(old_start[i_old], old_start[i_old + 1]):
+        bridged = wet and old_bridge[k] > 0.0
+        if not old_touch[k] and not bridged:
+            continue
+        i = np.int64(i_old)
+        j = np.int64(old_j[k])
+        if reorder:
+            i = new_of_old[i]
+            j = new_of_old[j]
+        sign = 1.0
+        if i > j:
+            i, j = j, i
+            sign = -1.0
+        found = -1
+        for kk in range(new_start[i], new_start[i + 1]):
+            if new_j[kk] == j:
+                found = kk
+                break
+        if found < 0:
+            missing += 1
+            continue
+        new_touch[found] = old_touch[k]
+        if friction:
+            x0, x1 = old_xi[k, 0], old_xi[k, 1]
+            if rotation is not None and sign < 0.0 and old_image[k] != NO_IMAGE:
+                c, s = rotation[old_image[k], 0], rotation[old_image[k], 1]
+                x0, x1 = c * x0 + s * x1, c * x1 - s * x0
+            new_xi[found, 0] = sign * x0
+            new_xi[found, 1] = sign * x1
+            new_xi[found, 2] = sign * old_xi[k, 2]
+        if bridged:
+            new_bridge[found] = old_bridge[k]
+            first = 0 if sign > 0.0 else 1
+            new_share[found, 0] = old_share[k, first]
+            new_share[found, 1] = old_share[k, 1 - first]
+    return missing
+
+
 @njit(cache=True, parallel=True)
 def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
     """Copy the history of every touching or bridged pair of the old list into the new list.
@@ -311,41 +370,10 @@ def carry_history(old, new, n_new, new_of_old, reorder, friction, rotation):
             new_event[k] = 0
     lost = 0
     for i_old in prange(n):
-        for k in range(old_start[i_old], old_start[i_old + 1]):
-            bridged = wet and old_bridge[k] > 0.0
-            if not old_touch[k] and not bridged:
-                continue
-            i = np.int64(i_old)
-            j = np.int64(old_j[k])
-            if reorder:
-                i = new_of_old[i]
-                j = new_of_old[j]
-            sign = 1.0
-            if i > j:
-                i, j = j, i
-                sign = -1.0
-            found = -1
-            for kk in range(new_start[i], new_start[i + 1]):
-                if new_j[kk] == j:
-                    found = kk
-                    break
-            if found < 0:
-                lost += 1
-                continue
-            new_touch[found] = old_touch[k]
-            if friction:
-                x0, x1 = old_xi[k, 0], old_xi[k, 1]
-                if rotation is not None and sign < 0.0 and old_image[k] != NO_IMAGE:
-                    c, s = rotation[old_image[k], 0], rotation[old_image[k], 1]
-                    x0, x1 = c * x0 + s * x1, c * x1 - s * x0
-                new_xi[found, 0] = sign * x0
-                new_xi[found, 1] = sign * x1
-                new_xi[found, 2] = sign * old_xi[k, 2]
-            if bridged:
-                new_bridge[found] = old_bridge[k]
-                first = 0 if sign > 0.0 else 1
-                new_share[found, 0] = old_share[k, first]
-                new_share[found, 1] = old_share[k, 1 - first]
+        lost_here = carry_of(i_old, old_start, old_touch, old_j, old_image, old_xi, old_bridge, old_share, new_touch,
+                           new_j, new_start, new_xi, new_bridge, new_share, new_of_old, reorder, friction, rotation,
+                           wet)
+        lost += lost_here
     return lost
 
 
@@ -477,34 +505,38 @@ def _turn(c, s, a, i):
     a[i, 1] = s * x + c * y
 
 
+@njit(cache=True, inline="always")
+def wrap_into_sector(i, pos, vel, omega, wall_xi, periodic, wrap):
+    """``wrap_sector`` for particle i: 1 if it turned, else 0."""
+    phi = math.atan2(pos[i, 1], pos[i, 0])
+    if phi < 0.0:
+        code = ROTATE_ON
+    elif phi >= periodic.sector[0]:
+        code = ROTATE_BACK
+    else:
+        wrap[i] = NO_IMAGE
+        return 0
+    wrap[i] = code
+    c, s = periodic.rotation[code, 0], periodic.rotation[code, 1]
+    _turn(c, s, pos, i)
+    _turn(c, s, vel, i)
+    _turn(c, s, omega, i)
+    if wall_xi is not None:
+        for w in range(wall_xi.shape[1]):
+            x, y = wall_xi[i, w, 0], wall_xi[i, w, 1]
+            wall_xi[i, w, 0] = c * x - s * y
+            wall_xi[i, w, 1] = s * x + c * y
+    return 1
+
+
 @njit(cache=True)
 def wrap_sector(pos, vel, omega, wall_xi, periodic, wrap):
     """Turn every centre that has left the sector 0 ≤ φ < α back into it (by ±α about the z axis), its
     velocity, angular velocity and particle-wall springs with it (the cell's walls are symmetric about
     that axis). ``wrap[i]`` records the turn as an image code (NO_IMAGE: none). Returns how many turned."""
-    alpha = periodic.sector[0]
-    rot = periodic.rotation
     turned = 0
     for i in range(pos.shape[0]):
-        phi = math.atan2(pos[i, 1], pos[i, 0])
-        if phi < 0.0:
-            code = ROTATE_ON
-        elif phi >= alpha:
-            code = ROTATE_BACK
-        else:
-            wrap[i] = NO_IMAGE
-            continue
-        wrap[i] = code
-        turned += 1
-        c, s = rot[code, 0], rot[code, 1]
-        _turn(c, s, pos, i)
-        _turn(c, s, vel, i)
-        _turn(c, s, omega, i)
-        if wall_xi is not None:
-            for w in range(wall_xi.shape[1]):
-                x, y = wall_xi[i, w, 0], wall_xi[i, w, 1]
-                wall_xi[i, w, 0] = c * x - s * y
-                wall_xi[i, w, 1] = s * x + c * y
+        turned += wrap_into_sector(i, pos, vel, omega, wall_xi, periodic, wrap)
     return turned
 
 
@@ -513,33 +545,41 @@ def turn_history(nl, periodic, wrap, friction):
     """Bring the old list up to date with the turns of ``wrap_sector``: a pair's image code becomes that
     of j's image as seen from the turned i (angle + ψ_i − ψ_j), and its spring, kept in i's frame, turns
     with i: ξ ← R(ψ_i) ξ. Then ``carry_history`` sees a list consistent with the new positions."""
-    rot = periodic.rotation
-    n = nl.start.shape[0] - 1
-    for i in range(n):
-        wi = wrap[i] - NO_IMAGE
-        for k in range(nl.start[i], nl.start[i + 1]):
-            wj = wrap[nl.j[k]] - NO_IMAGE
-            if wi == 0 and wj == 0:
-                continue
-            nl.image[k] = nl.image[k] + wi - wj
-            if friction and wi != 0:
-                c, s = rot[wrap[i], 0], rot[wrap[i], 1]
-                _turn(c, s, nl.xi, k)
+    for i in range(nl.start.shape[0] - 1):
+        turn_pairs_of(i, nl.start, nl.j, nl.image, nl.xi, periodic.rotation, wrap, friction)
+
+
+@njit(cache=True, inline="always")
+def turn_pairs_of(i, start, partner, image, xi, rot, wrap, friction):
+    """``turn_history`` for the pairs of particle i."""
+    wi = wrap[i] - NO_IMAGE
+    for k in range(start[i], start[i + 1]):
+        wj = wrap[partner[k]] - NO_IMAGE
+        if wi == 0 and wj == 0:
+            continue
+        image[k] = image[k] + wi - wj
+        if friction and wi != 0:
+            _turn(rot[wrap[i], 0], rot[wrap[i], 1], xi, k)
 
 
 @njit(cache=True)
 def wrap_periodic(pos, periodic):
     """Put every centre back into the periodic box (only along periodic axes)."""
-    n = pos.shape[0]
+    for i in range(pos.shape[0]):
+        wrap_into_box(i, pos, periodic)
+
+
+@njit(cache=True, inline="always")
+def wrap_into_box(i, pos, periodic):
+    """``wrap_periodic`` for particle i."""
     for a in range(3):
         if not periodic.mask[a]:
             continue
         lo = periodic.lower[a]
         length = periodic.length[a]
-        for i in range(n):
-            x = pos[i, a]
-            if x < lo or x >= lo + length:
-                x = lo + (x - lo) % length
-                if x >= lo + length:
-                    x -= length
-                pos[i, a] = x
+        x = pos[i, a]
+        if x < lo or x >= lo + length:
+            x = lo + (x - lo) % length
+            if x >= lo + length:
+                x -= length
+            pos[i, a] = x

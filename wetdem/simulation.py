@@ -287,7 +287,12 @@ class Simulation:
         self.step_count = 0
         self.start_time = 0.0
         self.settled = None            # after settle(): whether the kinetic energy fell below its threshold
-        self._compile_kernels(report)
+        self.device_engine = None
+        if sim_t["device"] == "cuda":
+            from .cuda import device_engine
+            self.device_engine = device_engine(self)
+        else:
+            self._compile_kernels(report)
         if restart is not None:   # a checkpoint (wetdem.io.checkpoint): every engine array as it was saved
             from .io.checkpoint import restore_checkpoint
             restore_checkpoint(self, restart)
@@ -425,10 +430,11 @@ class Simulation:
     def _prime(self, saved_forces=None):
         """Neighbour build and forces before the first step (forces of a saved state are taken as they
         were, so that a restart continues the same trajectory)."""
-        while self._check_status(engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch,
-                                              self.tables, self.params, self.counters, self.walls,
-                                              self.periodic, self.liquid,
-                                              saved_forces is None)):
+        evaluate = saved_forces is None
+        while self._check_status(self.device_engine.prime(evaluate) if self.device_engine is not None else
+                                 engine.prime(self.P, self.F, self.NL, self.NS, self.grid, self.scratch, self.tables,
+                                              self.params, self.counters, self.walls, self.periodic, self.liquid,
+                                              evaluate)):
             pass
         if saved_forces is not None:
             engine.set_forces(self.F, saved_forces[0][self.P.ids], saved_forces[1][self.P.ids])
@@ -447,10 +453,12 @@ class Simulation:
         """Advance exactly ``n_steps`` steps in one compiled call (grows the list if it must)."""
         pending = False
         while n_steps > 0:
-            done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
-                                            self.scratch, self.tables, self.params, self.counters,
-                                            self.max_disp2, self.walls, self.periodic,
-                                            self.liquid)
+            if self.device_engine is not None:
+                done, status = self.device_engine.advance(n_steps)
+            else:
+                done, status = engine.run_chunk(n_steps, pending, self.P, self.F, self.NL, self.NS, self.grid,
+                                                self.scratch, self.tables, self.params, self.counters,
+                                                self.max_disp2, self.walls, self.periodic, self.liquid)
             self.step_count += done
             n_steps -= done
             pending = self._check_status(status)

@@ -96,21 +96,32 @@ def mark_near_walls(walls, pos, radius, inv_mass, reach):
     """Bit w of near[i] is set when moving particle i lies within r_i + reach of wall w (rebuild time),
     so the force pass tests only those walls (a plane's span is widened by the reach, since a centre
     moves less than that between builds); the walls' positions at this build are recorded."""
-    n = pos.shape[0]
+    record_wall_build(walls, reach)
+    for i in range(pos.shape[0]):
+        walls.near[i] = near_mask(i, walls, pos, radius, inv_mass, reach)
+
+
+@njit(cache=True)
+def record_wall_build(walls, reach):
+    """The walls' points at this build, and their spans widened by the reach [m] (``mark_near_walls``)."""
     for w in range(walls.kind.shape[0]):
         for a in range(3):
             walls.point_at_build[w, a] = walls.point[w, a]
         walls.span_at_build[w, 0] = max(walls.span[w, 0] - reach, 0.0)
         walls.span_at_build[w, 1] = walls.span[w, 1] + reach
-    for i in range(n):
-        mask = 0
-        if inv_mass[i] > 0.0:
-            for w in range(walls.kind.shape[0]):
-                dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius,
-                                                 walls.inside, walls.span_at_build, w, pos[i, 0], pos[i, 1], pos[i, 2])
-                if dist < radius[i] + reach:
-                    mask |= 1 << w
-        walls.near[i] = mask
+
+
+@njit(cache=True, inline="always")
+def near_mask(i, walls, pos, radius, inv_mass, reach):
+    """The walls within r_i + reach of moving particle i, as bits (``mark_near_walls``)."""
+    mask = 0
+    if inv_mass[i] > 0.0:
+        for w in range(walls.kind.shape[0]):
+            dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius,
+                                             walls.inside, walls.span_at_build, w, pos[i, 0], pos[i, 1], pos[i, 2])
+            if dist < radius[i] + reach:
+                mask |= 1 << w
+    return mask
 
 
 @njit(cache=True, inline="always")
