@@ -102,7 +102,7 @@ def test_device_follows_the_cpu_with_rough_moving_walls_and_repeats_its_bits(tmp
 
 
 def test_wet_scene_on_the_device_is_refused():
-    scene = random_box_scene(50)
+    scene = random_box_scene(30)
     scene["simulation"]["device"] = "cuda"
     scene["liquid"] = {"mode": "fixed", "bridge_volume": 1e-11}
     with pytest.raises(SceneError, match="simulation.device"):
@@ -113,7 +113,7 @@ def test_device_without_a_gpu_is_refused():
     from numba import cuda
     if cuda.is_available():
         pytest.skip("a CUDA device (or the simulator) is available here")
-    scene = random_box_scene(50)
+    scene = random_box_scene(30)
     scene["simulation"]["device"] = "cuda"
     with pytest.raises(SceneError, match="simulation.device.*no CUDA GPU"):
         wetdem.Simulation(scene)

@@ -17,7 +17,7 @@ from numba import njit, prange
 from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
                          touching_needs_law, viscous_force, viscous_law, viscous_wall_force)
 from .contact.normal import linear_spring_dashpot
-from .contact.pair import sphere_contact
+from .contact.pair import release_contact, sphere_contact
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
 from .capillary_laws import effective_radius
@@ -81,7 +81,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                     cr, sr = rot[code, 0], rot[code, 1]
                     turned = sr != 0.0
                     if turned:
-                        xj0, xj1 = _turn(cr, sr, xj0, xj1)
+                        xj0, xj1 = turn_xy(cr, sr, xj0, xj1)
                     xj0 += shift[code, 0]
                     xj1 += shift[code, 1]
                     xj2 += shift[code, 2]
@@ -91,12 +91,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             dist2 = d0 * d0 + d1 * d1 + d2 * d2
             rsum = ri + radius[j]
             if dist2 >= rsum * rsum:
-                if touch[k]:
-                    touch[k] = 0
-                    if friction:
-                        xi[k, 0] = 0.0
-                        xi[k, 1] = 0.0
-                        xi[k, 2] = 0.0
+                release_contact(k, touch, xi, friction)
                 if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
                     deferred += 1            # a stretched bridge
                 continue
@@ -104,8 +99,8 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
             wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
             if turned:
-                vj0, vj1 = _turn(cr, sr, vj0, vj1)
-                wj0, wj1 = _turn(cr, sr, wj0, wj1)
+                vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
+                wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
             sj = species[j]
             n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
                 d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
@@ -133,7 +128,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                 tq[i, 1] -= ai * m1
                 tq[i, 2] -= ai * m2
                 if turned:
-                    m0, m1 = _turn(cr, -sr, m0, m1)
+                    m0, m1 = turn_xy(cr, -sr, m0, m1)
                 tq[j, 0] -= aj * m0
                 tq[j, 1] -= aj * m1
                 tq[j, 2] -= aj * m2
@@ -141,7 +136,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             f[i, 1] += F1
             f[i, 2] += F2
             if turned:
-                F0, F1 = _turn(cr, -sr, F0, F1)
+                F0, F1 = turn_xy(cr, -sr, F0, F1)
             f[j, 0] -= F0
             f[j, 1] -= F1
             f[j, 2] -= F2
@@ -165,7 +160,7 @@ def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch
 
 
 @njit(cache=True, inline="always")
-def _turn(c, s, x, y):
+def turn_xy(c, s, x, y):
     """(x, y) rotated about the z axis by the angle with cosine c and sine s."""
     return c * x - s * y, s * x + c * y
 
@@ -209,7 +204,7 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
         f[i, 2] -= fc * d2
         g0, g1 = fc * d0, fc * d1
         if shift is not None and image[k] != NO_IMAGE:
-            g0, g1 = _turn(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+            g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
         f[j, 0] += g0
         f[j, 1] += g1
         f[j, 2] += fc * d2
@@ -217,7 +212,7 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
 
 
 @njit(cache=True)
-def _wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
+def wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, tension, friction, wall_bridge,
                 wall_event, wall_liquid, lpar, lint):
     """Contact forces between particles i0 ≤ i < i1 and the walls near them (contact point on the wall).
     Written out in the particle loop, like the pair loop: a call per particle near a wall would pay its
@@ -333,7 +328,7 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
                                         shift, rot, bridge, event, found, c, lpar, lint)
         wall_events = 0
         if walls is not None:
-            wall_events = _wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
+            wall_events = wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
                                       dt, tension, friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
         if liquid is not None:
             counts[c, 0] = pair_events
@@ -361,8 +356,8 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
                 cr, sr = rot[image[k], 0], rot[image[k], 1]
                 turned = sr != 0.0
                 if turned:
-                    vj0, vj1 = _turn(cr, sr, vj0, vj1)
-                    wj0, wj1 = _turn(cr, sr, wj0, wj1)
+                    vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
+                    wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
             F0, F1, F2, m0, m1, m2, ai, aj = viscous_force(
                 ri, radius[j], x0 - xj0, x1 - xj1, x2 - xj2, vel[i, 0] - vj0, vel[i, 1] - vj1, vel[i, 2] - vj2,
                 omega[i, 0], omega[i, 1], omega[i, 2], wj0, wj1, wj2, law)
@@ -373,8 +368,8 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
             tq[i, 1] -= ai * m1
             tq[i, 2] -= ai * m2
             if turned:
-                F0, F1 = _turn(cr, -sr, F0, F1)
-                m0, m1 = _turn(cr, -sr, m0, m1)
+                F0, F1 = turn_xy(cr, -sr, F0, F1)
+                m0, m1 = turn_xy(cr, -sr, m0, m1)
             f[j, 0] -= F0
             f[j, 1] -= F1
             f[j, 2] -= F2

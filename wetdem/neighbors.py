@@ -177,7 +177,7 @@ def _seam_scan(i, q0, q1, q2, code, radius, carrier, reach, pos, grid, partner, 
 
 
 @njit(cache=True, inline="always")
-def _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, count, limit):
+def particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, count, limit):
     """Append the pairs (i, j > i) of particle i: the 27 cells around its own, through the periodic box
     faces, and (``seam_cut`` > 0: r_largest + reach in a sector) across the seams. Returns the count."""
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
@@ -271,7 +271,7 @@ def build_pairs(pos, radius, carrier, reach, grid, periodic, start, partner, ima
         count = base
         for i in range(n * c // n_chunks, n * (c + 1) // n_chunks):
             start[i] = count
-            count = _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
+            count = particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
                                     image, count, limit)
         chunk_count[c] = count - base
     largest = 0

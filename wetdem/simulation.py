@@ -209,6 +209,9 @@ class Simulation:
     def __init__(self, scene, threads=None, restart=None, progress=None):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         sim_t = self.scene["simulation"]
+        if sim_t["device"] == "cuda":
+            from .cuda import check_device
+            check_device()
         self.progress = bool(sim_t["progress"] if progress is None else progress)
         report = self._reporter()
         threads = threads if threads is not None else sim_t["threads"]
@@ -316,7 +319,9 @@ class Simulation:
     def _compile_kernels(self, report):
         """Compile the step and the set-up kernel for this scene's argument types (or load them from
         numba's cache) as a phase of its own, before any work is timed; nothing when this process has
-        them already."""
+        them already (or when numba's JIT is off, NUMBA_DISABLE_JIT=1, as for the simulator tests)."""
+        if numba.config.DISABLE_JIT:
+            return
         run_args = (1, False, self.P, self.F, self.NL, self.NS, self.grid, self.scratch, self.tables, self.params,
                     self.counters, self.max_disp2, self.walls, self.periodic, self.liquid)
         prime_args = (self.P, self.F, self.NL, self.NS, self.grid, self.scratch, self.tables, self.params,

@@ -42,3 +42,14 @@ def sphere_contact(d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2
         m1 = n2 * t0 - n0 * t2
         m2 = n0 * t1 - n1 * t0
     return n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj
+
+
+@njit(cache=True, inline="always")
+def release_contact(k, touch, xi, friction):
+    """Pair k no longer touches: its contact flag and (with ``friction``) its tangential spring xi[k] back to 0."""
+    if touch[k]:
+        touch[k] = 0
+        if friction:
+            xi[k, 0] = 0.0
+            xi[k, 1] = 0.0
+            xi[k, 2] = 0.0

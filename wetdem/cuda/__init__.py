@@ -5,8 +5,8 @@ Python) it runs on the CPU, slowly, for the tests."""
 from ..errors import SceneError
 
 
-def device_engine(sim):
-    """The DeviceEngine of ``sim``, or a SceneError naming simulation.device when no GPU can be used."""
+def check_device():
+    """A SceneError naming simulation.device when no GPU can be used here (before any work is done)."""
     try:
         from numba import cuda
         available = cuda.is_available()
@@ -16,5 +16,9 @@ def device_engine(sim):
         raise SceneError("simulation.device", "no CUDA GPU is usable here (numba.cuda.is_available() is false): "
                          "install the [cuda] extra on a machine with an NVIDIA GPU and driver, or set "
                          "simulation.device = \"cpu\"", "cuda")
+
+
+def device_engine(sim):
+    """The DeviceEngine of ``sim`` (wetdem.cuda.driver)."""
     from .driver import DeviceEngine
     return DeviceEngine(sim)

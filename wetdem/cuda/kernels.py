@@ -9,12 +9,13 @@ exact, and the slots they hand out are sorted before use.
 """
 import math
 
-from numba import config, cuda, float64, int64
+from numba import config, cuda, float64, int64, njit
 
-from ..contact.pair import sphere_contact
-from ..engine import _turn, _wall_range, kick_particle
+from ..contact.pair import release_contact, sphere_contact
+from ..engine import kick_particle, turn_xy, wall_range
 from ..geometry.walls import move_walls, near_mask, record_wall_build
-from ..neighbors import _particle_pairs, carry_of, cell_index, shape_grid, turn_pairs_of, wrap_into_box, wrap_into_sector
+from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
+                         wrap_into_sector)
 from ..state import image_position
 
 # threads per block, a power of two (the shared arrays of the reductions and the scan have this length); the
@@ -166,10 +167,10 @@ def fill_cells(grid, cursor):
 
 @cuda.jit
 def count_pairs(pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, counts):
-    """counts[i + 1] = the number of half-list pairs of particle i (wetdem.neighbors._particle_pairs)."""
+    """counts[i + 1] = the number of half-list pairs of particle i (wetdem.neighbors.particle_pairs)."""
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        counts[i + 1] = _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
+        counts[i + 1] = particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
                                         image, 0, 0)
 
 
@@ -177,7 +178,7 @@ def count_pairs(pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, p
 def fill_pairs(pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, start, partner, image):
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        _particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, start[i],
+        particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner, image, start[i],
                         start[i + 1])
 
 
@@ -268,18 +269,13 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
             fj[k, a] = 0.0
             tj[k, a] = 0.0
         if dist2 >= rsum * rsum:
-            if touch[k]:
-                touch[k] = 0
-                if friction:
-                    xi[k, 0] = 0.0
-                    xi[k, 1] = 0.0
-                    xi[k, 2] = 0.0
+            release_contact(k, touch, xi, friction)
             continue
         vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
         wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
         if sr != 0.0:
-            vj0, vj1 = _turn(cr, sr, vj0, vj1)
-            wj0, wj1 = _turn(cr, sr, wj0, wj1)
+            vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
+            wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
         sj = species[j]
         n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
             d0, d1, d2, dist2, rsum, ri, radius[j], vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
@@ -294,7 +290,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
             ti[k, 1] = -ai * m1
             ti[k, 2] = -ai * m2
             if sr != 0.0:
-                m0, m1 = _turn(cr, -sr, m0, m1)
+                m0, m1 = turn_xy(cr, -sr, m0, m1)
             tj[k, 0] = -aj * m0
             tj[k, 1] = -aj * m1
             tj[k, 2] = -aj * m2
@@ -302,10 +298,16 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
         fi[k, 1] = F1
         fi[k, 2] = F2
         if sr != 0.0:
-            F0, F1 = _turn(cr, -sr, F0, F1)
+            F0, F1 = turn_xy(cr, -sr, F0, F1)
         fj[k, 0] = -F0
         fj[k, 1] = -F1
         fj[k, 2] = -F2
+
+
+@njit(inline="always")
+def add_slot(f, t, k, f0, f1, f2, t0, t1, t2):
+    """(f0, f1, f2) + f[k] and (t0, t1, t2) + t[k]."""
+    return f0 + f[k, 0], f1 + f[k, 1], f2 + f[k, 2], t0 + t[k, 0], t1 + t[k, 1], t2 + t[k, 2]
 
 
 @cuda.jit
@@ -315,23 +317,11 @@ def gather_forces(start, rev_start, rev_k, fi, ti, fj, tj, force, torque):
     i = cuda.grid(1)
     if i >= force.shape[0]:
         return
-    f0, f1, f2 = 0.0, 0.0, 0.0
-    t0, t1, t2 = 0.0, 0.0, 0.0
+    f0, f1, f2, t0, t1, t2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for k in range(start[i], start[i + 1]):
-        f0 += fi[k, 0]
-        f1 += fi[k, 1]
-        f2 += fi[k, 2]
-        t0 += ti[k, 0]
-        t1 += ti[k, 1]
-        t2 += ti[k, 2]
+        f0, f1, f2, t0, t1, t2 = add_slot(fi, ti, k, f0, f1, f2, t0, t1, t2)
     for r in range(rev_start[i], rev_start[i + 1]):
-        k = rev_k[r]
-        f0 += fj[k, 0]
-        f1 += fj[k, 1]
-        f2 += fj[k, 2]
-        t0 += tj[k, 0]
-        t1 += tj[k, 1]
-        t2 += tj[k, 2]
+        f0, f1, f2, t0, t1, t2 = add_slot(fj, tj, rev_k[r], f0, f1, f2, t0, t1, t2)
     force[i, 0] = f0
     force[i, 1] = f1
     force[i, 2] = f2
@@ -342,10 +332,10 @@ def gather_forces(start, rev_start, rev_k, fi, ti, fj, tj, force, torque):
 
 @cuda.jit
 def wall_forces(pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction):
-    """Each particle's wall contacts (wetdem.engine._wall_range for that particle), added to its force."""
+    """Each particle's wall contacts (wetdem.engine.wall_range for that particle), added to its force."""
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        _wall_range(i, i + 1, pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction, None,
+        wall_range(i, i + 1, pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction, None,
                     None, None, None, None)
 
 
