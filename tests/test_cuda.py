@@ -58,13 +58,13 @@ def periodic_box():
                           "angular_velocities": rng.normal(0.0, 50.0, (n, 3)).tolist()}}
 
 
-def run_on_simulator(tmp_path, scene, steps, repeats=1):
+def run_on_simulator(tmp_path, scene, steps, repeats=1, resume=False):
     path = tmp_path / "scene.json"
     path.write_text(json.dumps(scene))
     out = tmp_path / "device.npz"
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_DISABLE_JIT="1")
     done = subprocess.run([sys.executable, os.path.join(HERE, "cuda_sim.py"), str(path), str(steps), str(out),
-                           str(repeats)], env=env, capture_output=True, text=True)
+                           str(repeats), str(int(resume))], env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     return dict(np.load(out))
 
@@ -83,10 +83,19 @@ def assert_same_trajectory(cpu, device):
         np.testing.assert_allclose(device[name + "0"], values, rtol=0, atol=1e-12 * np.abs(values).max(), err_msg=name)
 
 
-@pytest.mark.parametrize("build", [seam_cluster, periodic_box])
-def test_device_follows_the_cpu_trajectory(tmp_path, build):
-    """Seams, periodic images, plane walls, friction: the same contacts, builds and trajectory as the CPU."""
-    scene = build()
+def test_device_follows_the_cpu_across_a_seam_and_resumes_bit_for_bit(tmp_path):
+    """Seams, plane walls, friction: the same contacts, builds and trajectory as the CPU; a device run
+    checkpointed halfway and resumed in a new Simulation ends with the same bits as the straight one."""
+    scene = seam_cluster()
+    device = run_on_simulator(tmp_path, scene, STEPS, resume=True)
+    assert_same_trajectory(run_on_cpu(scene, STEPS), device)
+    for name in ("pos", "vel", "omega"):
+        assert np.array_equal(device[name + "resumed"], device[name + "0"]), name
+
+
+def test_device_follows_the_cpu_in_a_periodic_box(tmp_path):
+    """Periodic images along x and y, a floor, friction: the same contacts, builds and trajectory as the CPU."""
+    scene = periodic_box()
     assert_same_trajectory(run_on_cpu(scene, STEPS), run_on_simulator(tmp_path, scene, STEPS))
 
 

@@ -82,6 +82,7 @@ class DeviceEngine:
                 dev.copy_to_device(host)
             elif len(host):
                 dev[:m].copy_to_device(host)
+        self._reverse_index(int(sim.NL.start[-1]))     # the host may have brought another list (a restart)
         self.force.copy_to_device(np.ascontiguousarray(sim.F.force.sum(axis=0)))
         self.torque.copy_to_device(np.ascontiguousarray(sim.F.torque.sum(axis=0)))
 
