@@ -15,8 +15,13 @@ from wetdem.simulation import Simulation
 
 def state(sim, label):
     view = sim.particles
-    return {f"pos{label}": view.positions, f"vel{label}": view.velocities, f"omega{label}": view.angular_velocities,
-            f"contacts{label}": np.array(sim.n_contacts()), f"builds{label}": np.array(sim.neighbor_builds)}
+    out = {f"pos{label}": view.positions, f"vel{label}": view.velocities, f"omega{label}": view.angular_velocities,
+           f"contacts{label}": np.array(sim.n_contacts()), f"builds{label}": np.array(sim.neighbor_builds)}
+    if sim.wet:
+        balance = sim.liquid_balance()
+        out.update({f"film{label}": view.film_volumes, f"bridges{label}": np.array(sim.n_bridges()),
+                    f"tally{label}": sim.liquid.tally.copy(), f"liquid{label}": np.array(balance["total"])})
+    return out
 
 
 def main(scene_path, steps, out, repeats=1, resume=0):

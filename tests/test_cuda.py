@@ -1,4 +1,5 @@
-"""The CUDA driver (simulation.device = "cuda") against the CPU driver, under numba's CUDA simulator.
+"""The CUDA driver (simulation.device = "cuda") against the CPU driver, under numba's CUDA simulator, dry and
+with liquid.
 
 The simulator runs kernels as Python threads and the shared physics functions as Python
 (NUMBA_DISABLE_JIT=1), so the device runs go to a subprocess (tests/cuda_sim.py) and stay small: a few tens
@@ -58,6 +59,21 @@ def periodic_box():
                           "angular_velocities": rng.normal(0.0, 50.0, (n, 3)).tolist()}}
 
 
+def wet_seam_cluster():
+    """The seam cluster with liquid migration: 10 nl films; the touching pairs form bridges at the first step
+    (equal split), the pairs that part stretch theirs and rupture them."""
+    scene = seam_cluster()
+    scene["liquid"] = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11}
+    return scene
+
+
+def wet_periodic_box():
+    """The periodic box with fixed 20 nl bridges."""
+    scene = periodic_box()
+    scene["liquid"] = {"mode": "fixed", "bridge_volume": 2e-11}
+    return scene
+
+
 def run_on_simulator(tmp_path, scene, steps, repeats=1, resume=False):
     path = tmp_path / "scene.json"
     path.write_text(json.dumps(scene))
@@ -110,11 +126,32 @@ def test_device_follows_the_cpu_with_rough_moving_walls_and_repeats_its_bits(tmp
         assert np.array_equal(device[name + "0"], device[name + "1"])
 
 
-def test_wet_scene_on_the_device_is_refused():
+@pytest.mark.parametrize("build", [wet_seam_cluster, wet_periodic_box])
+def test_device_follows_the_cpu_with_bridges_and_keeps_the_liquid(tmp_path, build):
+    """Migration across a seam and fixed bridges in a periodic box: the same trajectory, the same bridges,
+    formations and ruptures and the same films as the CPU, and the liquid: the start's total (migration),
+    V_b per bridge (fixed), to round-off."""
+    scene = build()
+    cpu = wetdem.Simulation(scene)
+    total = cpu.liquid_balance()["total"]
+    cpu.advance(STEPS)
+    device = run_on_simulator(tmp_path, scene, STEPS)
+    assert_same_trajectory(cpu, device)
+    assert device["bridges0"] == cpu.n_bridges() > 0
+    assert device["tally0"].tolist() == cpu.liquid.tally.tolist()
+    np.testing.assert_allclose(device["film0"], cpu.particles.film_volumes, rtol=0,
+                               atol=1e-12 * max(np.abs(cpu.particles.film_volumes).max(), 1e-30))
+    # migration moves the liquid of the start; fixed mode puts V_b into every bridge and tracks nothing else
+    expected = total if scene["liquid"]["mode"] == "migration" else scene["liquid"]["bridge_volume"] * cpu.n_bridges()
+    assert abs(float(device["liquid0"]) - expected) <= 1e-13 * expected
+
+
+@pytest.mark.parametrize("key", ["viscosity", "evaporation_rate"])
+def test_wet_features_the_device_lacks_are_refused(key):
     scene = random_box_scene(30)
     scene["simulation"]["device"] = "cuda"
-    scene["liquid"] = {"mode": "fixed", "bridge_volume": 1e-11}
-    with pytest.raises(SceneError, match="simulation.device"):
+    scene["liquid"] = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11, key: 1e-3}
+    with pytest.raises(SceneError, match=f"simulation.device.*liquid.{key}"):
         wetdem.Simulation(scene)
 
 

@@ -165,6 +165,36 @@ def turn_xy(c, s, x, y):
     return c * x - s * y, s * x + c * y
 
 
+# what bridge_pair found
+IDLE, LISTED, PULLED = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot, bridge, event, law, general):
+    """The bridge work of pair k of particle i (centre x, radius r_i) that the pair loop leaves: LISTED for
+    a formation the pair loop marked or a stretched bridge whose gap s reached s_c(V) (then event[k] =
+    BREAK); PULLED for a stretched bridge, or a touching one whose law has no constant C (``general``), with
+    its attraction F(s)/|d| and d = x_i − x_j' (the force on i is −F(s) d/|d|); else IDLE. Returns
+    (what, F(s)/|d|, d)."""
+    if event[k] == FORM:
+        return LISTED, 0.0, 0.0, 0.0, 0.0
+    volume = bridge[k]
+    if volume <= 0.0 or event[k] == BREAK or (touch[k] and not general):
+        return IDLE, 0.0, 0.0, 0.0, 0.0
+    j = partner[k]
+    rj = radius[j]
+    xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
+    d0 = x0 - xj0
+    d1 = x1 - xj1
+    d2 = x2 - xj2
+    dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    gap = dist - (ri + rj)
+    if not touch[k] and gap >= rupture_gap(ri, rj, volume, law):
+        event[k] = BREAK
+        return LISTED, 0.0, 0.0, 0.0, 0.0
+    return PULLED, bridge_force(ri, rj, gap, volume, law) / dist, d0, d1, d2
+
+
 @njit(cache=True)
 def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event, found, chunk, flagged,
                 law):
@@ -178,36 +208,22 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
     general = touching_needs_law(law)
     events = 0
     for k in range(start[i], start[i + 1]):
-        if event[k] == FORM:
+        work, fc, d0, d1, d2 = bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot, bridge,
+                                           event, law, general)
+        if work == LISTED:
             flag_event(found, chunk, flagged + events, i, k)
             events += 1
-            continue
-        volume = bridge[k]
-        if volume <= 0.0 or event[k] == BREAK or (touch[k] and not general):
-            continue
-        j = partner[k]
-        rj = radius[j]
-        xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
-        d0 = x0 - xj0
-        d1 = x1 - xj1
-        d2 = x2 - xj2
-        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        gap = dist - (ri + rj)
-        if not touch[k] and gap >= rupture_gap(ri, rj, volume, law):
-            event[k] = BREAK
-            flag_event(found, chunk, flagged + events, i, k)
-            events += 1
-            continue
-        fc = bridge_force(ri, rj, gap, volume, law) / dist
-        f[i, 0] -= fc * d0
-        f[i, 1] -= fc * d1
-        f[i, 2] -= fc * d2
-        g0, g1 = fc * d0, fc * d1
-        if shift is not None and image[k] != NO_IMAGE:
-            g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
-        f[j, 0] += g0
-        f[j, 1] += g1
-        f[j, 2] += fc * d2
+        elif work == PULLED:
+            j = partner[k]
+            f[i, 0] -= fc * d0
+            f[i, 1] -= fc * d1
+            f[i, 2] -= fc * d2
+            g0, g1 = fc * d0, fc * d1
+            if shift is not None and image[k] != NO_IMAGE:
+                g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+            f[j, 0] += g0
+            f[j, 1] += g1
+            f[j, 2] += fc * d2
     return events
 
 
@@ -329,7 +345,7 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
         wall_events = 0
         if walls is not None:
             wall_events = wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, walls, T, f, tq,
-                                      dt, tension, friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
+                                     dt, tension, friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
         if liquid is not None:
             counts[c, 0] = pair_events
             counts[c, 1] = wall_events

@@ -563,14 +563,21 @@ def _ruptures(radius, nl, liquid, pairs, n_flagged):
 
 @njit(cache=True)
 def event_pass(radius, nl, liquid, scan):
-    """Apply the formations and ruptures that the force pass flagged, serially in pair order: the
-    formations, then the ruptures (``rupture-first``: the other way round), then fill-deficits' push of
-    every particle that lost a bridge, then the particle-wall events. The flagged pairs come from the force
-    chunks' event lists, or (``scan``: flags set elsewhere) from a scan of the neighbour list; they are
-    returned, (i, k) and their number, for :func:`follow_ruptures` and the forces at formation
-    (``wetdem.bridge_law.close_events``)."""
-    film, lpar, lint = liquid.film, liquid.lpar, liquid.lint
+    """Apply the formations and ruptures that the force pass flagged (``apply_events``). The flagged pairs
+    come from the force chunks' event lists, or (``scan``: flags set elsewhere) from a scan of the neighbour
+    list; they are returned, (i, k) and their number, for :func:`follow_ruptures` and the forces at
+    formation (``wetdem.bridge_law.close_events``)."""
     pairs, n_flagged = _flagged_pairs(nl, liquid, scan)
+    apply_events(radius, nl, liquid, pairs, n_flagged, scan or liquid.counts[:, 1].sum() > 0)
+    return pairs, n_flagged
+
+
+@njit(cache=True)
+def apply_events(radius, nl, liquid, pairs, n_flagged, walls):
+    """The events of the flagged pairs (i, k) = pairs[:n_flagged] (in pair order), serially: the formations,
+    then the ruptures (``rupture-first``: the other way round), then fill-deficits' push of every particle
+    that lost a bridge, then (``walls``: some were flagged) the particle-wall events."""
+    film, lpar, lint = liquid.film, liquid.lpar, liquid.lint
     fixed = lint[MODE] == FIXED
     if lint[EVENT_ORDER] == RUPTURE_FIRST:
         _ruptures(radius, nl, liquid, pairs, n_flagged)
@@ -584,9 +591,8 @@ def event_pass(radius, nl, liquid, scan):
             if nl.touch[k] == 0:
                 _fill_deficits(i, nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
                 _fill_deficits(nl.j[k], nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
-    if scan or liquid.counts[:, 1].sum() > 0:
+    if walls:
         _wall_events(radius, liquid)
-    return pairs, n_flagged
 
 
 @njit(cache=True)

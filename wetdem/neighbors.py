@@ -272,7 +272,7 @@ def build_pairs(pos, radius, carrier, reach, grid, periodic, start, partner, ima
         for i in range(n * c // n_chunks, n * (c + 1) // n_chunks):
             start[i] = count
             count = particle_pairs(i, pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, partner,
-                                    image, count, limit)
+                                   image, count, limit)
         chunk_count[c] = count - base
     largest = 0
     overflow = False

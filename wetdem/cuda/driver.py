@@ -7,6 +7,12 @@ calls (observers, checkpoints, the particle view) sees the same arrays as with t
 neighbour list in the same CSR layout, its history in the same pairs, the force of the last step in the
 chunk buffers. What the device keeps to itself is the reverse index of the pairs and the per-pair force
 slots. The particles stay in their order on the device (no locality re-sort).
+
+A wet scene's liquid (films, bridges, wall bridges, stores, tallies) lives on the device as well: the pair
+and wall kernels find the formations and ruptures, each particle lists its flagged pairs in pair order, and
+one device thread applies them with the CPU driver's event pass (wetdem.liquid.apply_events) and what
+closes it (wetdem.bridge_law.close_events), serially as on the CPU, so the liquid total is conserved to
+round-off and the events come in the same order.
 """
 import math
 
@@ -14,12 +20,14 @@ import numpy as np
 from numba import cuda
 
 from .. import engine
-from ..state import empty_neighbor_list
+from ..state import Forces, empty_neighbor_list
 from . import kernels as K
 from .kernels import TPB, blocks
 
 _PARTICLE_STATE = ("pos", "vel", "omega", "pos_at_build")     # what a step changes
 _WALL_STATE = ("point", "point_at_build", "span_at_build", "near", "touch", "xi")
+_LIQUID_STATE = ("film", "wall_bridge", "wall_event", "wall_store", "tally", "evaporated")
+_PAIR_STATE = ("j", "image", "touch", "xi", "bridge", "share", "event")     # besides start
 
 
 def _to_device(tup):
@@ -44,26 +52,39 @@ class DeviceEngine:
         self.grid = _to_device(sim.grid)
         self.periodic = None if sim.periodic is None else _to_device(sim.periodic)
         self.walls = None if sim.walls is None else _to_device(sim.walls)
-        self.force = cuda.device_array((n, 3))
-        self.torque = cuda.device_array((n, 3))
+        self.wet = sim.liquid is not None
+        self.liquid = _to_device(sim.liquid) if self.wet else None
+        # one force buffer, as wetdem.state.Forces with a single chunk (for close_events), and its (N, 3) views
+        self.F = _to_device(Forces(np.zeros((1, n, 3)), np.zeros((1, n, 3)), np.array([0, n], np.int64),
+                                   np.array([[0, n]], np.int64)))
+        self.force = self.F.force.reshape(n, 3)
+        self.torque = self.F.torque.reshape(n, 3)
+        self.wall_events = cuda.device_array(1, np.int64)
+        self.offsets = cuda.device_array(n + 1, np.int64)       # flagged pairs per particle, scanned
         self.wrap = cuda.device_array(n, np.int8)
         self.block_largest = cuda.device_array(self.nb)
         self.partial = cuda.device_array((self.nb, 6))
         self.cursor = cuda.device_array(max(len(sim.grid.cell_start), n + 1), np.int64)
         self.ints = cuda.device_array(1, np.int64)        # n_cells, turned, lost: one at a time
         self.displacement = cuda.device_array(1)
-        self.rev_start = cuda.device_array(n + 1, np.int64)
         self._scan_sums = {}
         self._allocate_pairs(len(sim.NL.j))
 
     # ---- host ↔ device --------------------------------------------------------------------------------
     def _allocate_pairs(self, capacity):
-        friction = self.sim.friction
+        """The two pair lists (each with a reverse index, also when dry), the per-pair force slots and, wet,
+        the pair flags and the flagged-pair list."""
         self.capacity = capacity
-        self.NL = _to_device(empty_neighbor_list(self.n, capacity, friction))
-        self.NS = _to_device(empty_neighbor_list(self.n, capacity, friction))
-        self.rev_k = cuda.device_array(capacity, np.int64)
+        lists = []
+        for _ in range(2):
+            nl = empty_neighbor_list(self.n, capacity, self.sim.friction, self.wet)
+            lists.append(_to_device(nl._replace(rev_start=np.zeros(self.n + 1, np.int64),
+                                                rev_k=np.zeros(capacity, np.int64))))
+        self.NL, self.NS = lists
         self.slots = [cuda.device_array((capacity, 3)) for _ in range(4)]     # fi, ti, fj, tj
+        if self.wet:
+            self.flagged = cuda.device_array(capacity, np.uint8)
+            self.pairs = cuda.device_array((capacity, 2), np.int64)
 
     def upload(self):
         """The host's particles, walls, pair tables, neighbour list (with its history) and last forces to the
@@ -71,16 +92,15 @@ class DeviceEngine:
         sim = self.sim
         if len(sim.NL.j) > self.capacity:
             self._allocate_pairs(len(sim.NL.j))
-        for dev, host in ((self.P, sim.P), (self.walls, sim.walls), (self.T, sim.tables)):
+        for dev, host in ((self.P, sim.P), (self.walls, sim.walls), (self.T, sim.tables), (self.liquid, sim.liquid)):
             if dev is not None:
                 for name in host._fields:
                     getattr(dev, name).copy_to_device(np.ascontiguousarray(getattr(host, name)))
         m = len(sim.NL.j)
-        for name in ("start", "j", "image", "touch", "xi"):
+        self.NL.start.copy_to_device(sim.NL.start)
+        for name in _PAIR_STATE:
             host, dev = getattr(sim.NL, name), getattr(self.NL, name)
-            if name == "start":
-                dev.copy_to_device(host)
-            elif len(host):
+            if len(host):
                 dev[:m].copy_to_device(host)
         self._reverse_index(int(sim.NL.start[-1]))     # the host may have brought another list (a restart)
         self.force.copy_to_device(np.ascontiguousarray(sim.F.force.sum(axis=0)))
@@ -91,15 +111,16 @@ class DeviceEngine:
         sim = self.sim
         for name in _PARTICLE_STATE:
             getattr(self.P, name).copy_to_host(getattr(sim.P, name))
-        if self.walls is not None:
-            for name in _WALL_STATE:
-                getattr(self.walls, name).copy_to_host(getattr(sim.walls, name))
+        for dev, host, names in ((self.walls, sim.walls, _WALL_STATE), (self.liquid, sim.liquid, _LIQUID_STATE)):
+            if dev is not None:
+                for name in names:
+                    getattr(dev, name).copy_to_host(getattr(host, name))
         start = self.NL.start.copy_to_host()
         m = int(start[-1])
         if m > len(sim.NL.j):
             sim._grow(m)
         sim.NL.start[:] = start
-        for name in ("j", "image", "touch", "xi"):
+        for name in _PAIR_STATE:
             host = getattr(sim.NL, name)
             if len(host):
                 host[:m] = getattr(self.NL, name)[:m].copy_to_host()
@@ -162,10 +183,10 @@ class DeviceEngine:
             NS = self.NS
         K.fill_pairs[nb, TPB](P.pos, P.radius, P.carrier, reach, grid, self.periodic, self.seam_cut, self.ca, self.sa,
                               NS.start, NS.j, NS.image)
-        K.clear_history[blocks(n_pairs), TPB](n_pairs, NS.touch, NS.xi, friction)
+        K.clear_history[blocks(n_pairs), TPB](n_pairs, NS, friction, self.wet)
         self._zero(self.ints, 1)
         rotation = self.periodic.rotation if self.sector else None
-        K.carry_history[nb, TPB](self.NL, NS, grid.new_of_old, friction, rotation, self.ints)
+        K.carry_history[nb, TPB](self.NL, NS, grid.new_of_old, friction, rotation, self.wet, self.ints)
         lost = self._read_int()
         self.NL, self.NS = NS, self.NL
         self._reverse_index(n_pairs)
@@ -185,7 +206,7 @@ class DeviceEngine:
         m = self.capacity
         self._allocate_pairs(int(needed * 1.3) + 64)
         self.NL.start.copy_to_device(old.start)
-        for name in ("j", "image", "touch", "xi"):
+        for name in _PAIR_STATE:
             src = getattr(old, name)
             if src.shape[0]:
                 getattr(self.NL, name)[:m].copy_to_device(src)
@@ -193,15 +214,15 @@ class DeviceEngine:
 
     def _reverse_index(self, n_pairs):
         n, NL = self.n, self.NL
-        self._zero(self.rev_start, n + 1)
-        K.count_reverse[blocks(n_pairs), TPB](NL.j, n_pairs, self.rev_start)
-        self._scan(self.rev_start, n + 1)
+        self._zero(NL.rev_start, n + 1)
+        K.count_reverse[blocks(n_pairs), TPB](NL.j, n_pairs, NL.rev_start)
+        self._scan(NL.rev_start, n + 1)
         self._zero(self.cursor, n)
-        K.fill_reverse[blocks(n_pairs), TPB](NL.j, n_pairs, self.rev_start, self.cursor, self.rev_k)
-        K.sort_segments[self.nb, TPB](self.rev_start, n, self.rev_k)
+        K.fill_reverse[blocks(n_pairs), TPB](NL.j, n_pairs, NL.rev_start, self.cursor, NL.rev_k)
+        K.sort_segments[self.nb, TPB](NL.rev_start, n, NL.rev_k)
 
     def forces(self):
-        """The force pass: pair slots, the particles' gather, then their wall contacts."""
+        """The force pass: pair slots, the particles' gather, their wall contacts; wet, then the event pass."""
         sim, P, NL, nb = self.sim, self.P, self.NL, self.nb
         params = sim.params
         dt = params[engine.DT]
@@ -209,12 +230,23 @@ class DeviceEngine:
         shift = None if self.periodic is None else self.periodic.shift
         rot = None if self.periodic is None else self.periodic.rotation
         fi, ti, fj, tj = self.slots
+        L = self.liquid
+        wet = (NL.bridge, NL.event, self.flagged, L.lpar, L.lint) if self.wet else (None,) * 5
         K.pair_forces[nb, TPB](P.pos, P.vel, P.omega, P.radius, P.species, NL.start, NL.j, NL.image, NL.touch, NL.xi,
-                               self.T, dt, tension, sim.friction, shift, rot, fi, ti, fj, tj)
-        K.gather_forces[nb, TPB](NL.start, self.rev_start, self.rev_k, fi, ti, fj, tj, self.force, self.torque)
+                               self.T, dt, tension, sim.friction, shift, rot, fi, ti, fj, tj, *wet)
+        K.gather_forces[nb, TPB](NL.start, NL.rev_start, NL.rev_k, fi, ti, fj, tj, self.force, self.torque)
+        if self.wet:
+            self._zero(self.wall_events, 1)
         if self.walls is not None:
+            wall_wet = (L.wall_bridge, L.wall_event, L.wall_liquid, L.lpar, L.lint) if self.wet else (None,) * 5
             K.wall_forces[nb, TPB](P.pos, P.vel, P.omega, P.radius, P.species, self.walls, self.T, self.force,
-                                   self.torque, dt, tension, sim.friction)
+                                   self.torque, dt, tension, sim.friction, *wall_wet, self.wall_events)
+        if self.wet:
+            self._zero(self.offsets, 1)
+            K.count_flagged[nb, TPB](NL.start, self.flagged, self.offsets)
+            self._scan(self.offsets, self.n + 1)
+            K.list_flagged[nb, TPB](NL.start, self.flagged, self.offsets, self.pairs)
+            K.apply_liquid_events[1, 1](P, self.F, NL, self.periodic, L, self.pairs, self.offsets, self.wall_events)
 
     def kick(self, halves, drift):
         sim, P = self.sim, self.P

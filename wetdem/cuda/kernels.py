@@ -11,8 +11,11 @@ import math
 
 from numba import config, cuda, float64, int64, njit
 
+from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law
+from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import kick_particle, turn_xy, wall_range
+from ..engine import LISTED, PULLED, bridge_pair, kick_particle, turn_xy, wall_range
+from ..liquid import FORM, apply_events
 from ..geometry.walls import move_walls, near_mask, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
                          wrap_into_sector)
@@ -183,24 +186,30 @@ def fill_pairs(pos, radius, carrier, reach, grid, periodic, seam_cut, ca, sa, st
 
 
 @cuda.jit
-def clear_history(n_pairs, touch, xi, friction):
+def clear_history(n_pairs, nl, friction, wet):
+    """The history of the first n_pairs pairs of a fresh list zeroed (contact, spring, bridge, shares, event)."""
     k = cuda.grid(1)
     if k < n_pairs:
-        touch[k] = 0
+        nl.touch[k] = 0
         if friction:
-            xi[k, 0] = 0.0
-            xi[k, 1] = 0.0
-            xi[k, 2] = 0.0
+            nl.xi[k, 0] = 0.0
+            nl.xi[k, 1] = 0.0
+            nl.xi[k, 2] = 0.0
+        if wet:
+            nl.bridge[k] = 0.0
+            nl.share[k, 0] = 0.0
+            nl.share[k, 1] = 0.0
+            nl.event[k] = 0
 
 
 @cuda.jit
-def carry_history(old, new, new_of_old, friction, rotation, lost):
+def carry_history(old, new, new_of_old, friction, rotation, wet, lost):
     """wetdem.neighbors.carry_of for each old particle (no re-sort on the device); lost[0] += pairs lost."""
     i = cuda.grid(1)
     if i < old.start.shape[0] - 1:
         missing = carry_of(i, old.start, old.touch, old.j, old.image, old.xi, old.bridge, old.share, new.touch,
                            new.j, new.start, new.xi, new.bridge, new.share, new_of_old, False, friction, rotation,
-                           False)
+                           wet)
         if missing > 0:
             cuda.atomic.add(lost, 0, missing)
 
@@ -242,13 +251,20 @@ def mark_build(pos, pos_at_build, radius, inv_mass, walls, reach):
 # ---- forces --------------------------------------------------------------------------------------------
 @cuda.jit
 def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, xi, T, dt, tension, friction, shift,
-                rot, fi, ti, fj, tj):
+                rot, fi, ti, fj, tj, bridge, event, flagged, lpar, lint):
     """Each half-list pair of particle i (wetdem.contact.pair.sphere_contact, j's image x_j' = R x_j + t):
     the force on i into fi[k] [N] and the torque on i into ti[k] [N m]; j's reaction, turned back into its
-    frame, into fj[k], tj[k]. A pair that does not touch writes zeros (and drops its history)."""
+    frame, into fj[k], tj[k]. A pair that does not touch drops its history. In a wet scene (``bridge`` not
+    None) also the bridge's attraction (C R while touching where the law has a constant C, else the law:
+    wetdem.engine.bridge_pair), and flagged[k] = 1 for a formation or rupture for the event pass."""
     i = cuda.grid(1)
     if i >= pos.shape[0]:
         return
+    law = DRY
+    if lpar is not None:
+        law = bridge_law(lpar, lint)
+    contact, convention = law.contact, law.convention
+    general = touching_needs_law(law)
     x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
     ri = radius[i]
     vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -263,37 +279,55 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
         d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
         rsum = ri + radius[j]
+        F0, F1, F2 = 0.0, 0.0, 0.0
         for a in range(3):
-            fi[k, a] = 0.0
             ti[k, a] = 0.0
-            fj[k, a] = 0.0
             tj[k, a] = 0.0
         if dist2 >= rsum * rsum:
             release_contact(k, touch, xi, friction)
-            continue
-        vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
-        wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
-        if sr != 0.0:
-            vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
-            wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
-        sj = species[j]
-        n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
-            d0, d1, d2, dist2, rsum, ri, radius[j], vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
-            T.kn[si, sj], T.gn[si, sj], T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], tension, friction, xi, k, dt)
-        touch[k] = 1
-        F0, F1, F2 = fn * n0, fn * n1, fn * n2
-        if friction:
-            F0 += t0
-            F1 += t1
-            F2 += t2
-            ti[k, 0] = -ai * m0
-            ti[k, 1] = -ai * m1
-            ti[k, 2] = -ai * m2
+        else:
+            vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
+            wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
             if sr != 0.0:
-                m0, m1 = turn_xy(cr, -sr, m0, m1)
-            tj[k, 0] = -aj * m0
-            tj[k, 1] = -aj * m1
-            tj[k, 2] = -aj * m2
+                vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
+                wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
+            sj = species[j]
+            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
+                d0, d1, d2, dist2, rsum, ri, radius[j], vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
+                T.kn[si, sj], T.gn[si, sj], T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], tension, friction, xi, k, dt)
+            F0, F1, F2 = fn * n0, fn * n1, fn * n2
+            if bridge is not None:
+                if bridge[k] > 0.0:
+                    if contact > 0.0:        # C R (as touching_bridge_force)
+                        fc = contact * effective_radius(ri, radius[j], convention)
+                        F0 -= fc * n0
+                        F1 -= fc * n1
+                        F2 -= fc * n2
+                elif not touch[k]:
+                    event[k] = FORM
+            touch[k] = 1
+            if friction:
+                F0 += t0
+                F1 += t1
+                F2 += t2
+                ti[k, 0] = -ai * m0
+                ti[k, 1] = -ai * m1
+                ti[k, 2] = -ai * m2
+                if sr != 0.0:
+                    m0, m1 = turn_xy(cr, -sr, m0, m1)
+                tj[k, 0] = -aj * m0
+                tj[k, 1] = -aj * m1
+                tj[k, 2] = -aj * m2
+        if bridge is not None:
+            flagged[k] = 0
+            work, fc, e0, e1, e2 = bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot,
+                                               bridge, event, law, general)
+            if work == LISTED:
+                flagged[k] = 1
+            elif work == PULLED:
+                F0 -= fc * e0
+                F1 -= fc * e1
+                F2 -= fc * e2
         fi[k, 0] = F0
         fi[k, 1] = F1
         fi[k, 2] = F2
@@ -331,12 +365,54 @@ def gather_forces(start, rev_start, rev_k, fi, ti, fj, tj, force, torque):
 
 
 @cuda.jit
-def wall_forces(pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction):
-    """Each particle's wall contacts (wetdem.engine.wall_range for that particle), added to its force."""
+def wall_forces(pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction, wall_bridge,
+                wall_event, wall_liquid, lpar, lint, wall_events):
+    """Each particle's wall contacts (wetdem.engine.wall_range for that particle), added to its force, with
+    its wall bridges in a wet scene; wall_events[0] += the particle-wall events it flagged."""
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        wall_range(i, i + 1, pos, vel, omega, radius, species, walls, T, force, torque, dt, tension, friction, None,
-                    None, None, None, None)
+        events = wall_range(i, i + 1, pos, vel, omega, radius, species, walls, T, force, torque, dt, tension,
+                            friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
+        if events > 0:
+            cuda.atomic.add(wall_events, 0, events)
+
+
+# ---- liquid events -------------------------------------------------------------------------------------
+@cuda.jit
+def count_flagged(start, flagged, counts):
+    """counts[i + 1] = the number of particle i's pairs that the pair kernel flagged."""
+    i = cuda.grid(1)
+    if i < start.shape[0] - 1:
+        m = 0
+        for k in range(start[i], start[i + 1]):
+            m += flagged[k]
+        counts[i + 1] = m
+
+
+@cuda.jit
+def list_flagged(start, flagged, offsets, pairs):
+    """(i, k) of the flagged pairs into pairs, particle by particle in pair order (offsets: counts scanned)."""
+    i = cuda.grid(1)
+    if i < start.shape[0] - 1:
+        m = offsets[i]
+        for k in range(start[i], start[i + 1]):
+            if flagged[k]:
+                pairs[m, 0] = i
+                pairs[m, 1] = k
+                m += 1
+
+
+@cuda.jit
+def apply_liquid_events(P, F, NL, periodic, liquid, pairs, offsets, wall_events):
+    """One thread: the event pass over the flagged pairs and, when any were flagged, the particle-wall events
+    (wetdem.liquid.apply_events), then what closes it (wetdem.bridge_law.close_events), as on the CPU:
+    serially, in pair order. F holds one force buffer (bounds 0, N)."""
+    if cuda.grid(1) == 0:
+        n_flagged = offsets[offsets.shape[0] - 1]
+        walls = wall_events[0] > 0
+        if n_flagged > 0 or walls:
+            apply_events(P.radius, NL, liquid, pairs, n_flagged, walls)
+            close_events(P, F, NL, periodic, liquid, pairs, n_flagged)
 
 
 # ---- integration ---------------------------------------------------------------------------------------
