@@ -24,6 +24,8 @@ from wetdem.errors import SceneError
 from scenes import random_box_scene
 from test_sector import cell, cluster
 
+pytest.importorskip("numba.cuda", reason="numba has no CUDA target here (numba-cuda, the [cuda] extra, brings it)")
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 STEPS = 60
 
