@@ -20,7 +20,8 @@ def record(out):
 
     import wetdem
     from wetdem.cuda import kernels
-    from test_cuda import periodic_box, rough_spinning_cell, seam_cluster, wet_periodic_box, wet_seam_cluster
+    from test_cuda import (periodic_box, rough_spinning_cell, seam_cluster, viscous_evaporating_box, wet_periodic_box,
+                           wet_seam_cluster)
 
     def host(a):
         if hasattr(a, "_ary"):                  # a simulator device array
@@ -48,7 +49,8 @@ def record(out):
         if type(value).__name__ == "FakeCUDAKernel":
             setattr(kernels, name, Recorder(name, value))
     assert cuda.is_available()
-    for build in (seam_cluster, rough_spinning_cell, periodic_box, wet_seam_cluster, wet_periodic_box):
+    for build in (seam_cluster, rough_spinning_cell, periodic_box, wet_seam_cluster, wet_periodic_box,
+                  viscous_evaporating_box):
         scene = build()
         scene["simulation"]["device"] = "cuda"
         wetdem.Simulation(scene).advance(3)

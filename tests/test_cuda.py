@@ -76,6 +76,15 @@ def wet_periodic_box():
     return scene
 
 
+def viscous_evaporating_box():
+    """The periodic box with liquid migration, the bridges' viscous forces (water, 1 mPa s) and evaporation
+    at k = 20 /s."""
+    scene = periodic_box()
+    scene["liquid"] = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11, "viscosity": 1e-3,
+                       "evaporation_rate": 20.0}
+    return scene
+
+
 def run_on_simulator(tmp_path, scene, steps, repeats=1, resume=False):
     path = tmp_path / "scene.json"
     path.write_text(json.dumps(scene))
@@ -148,13 +157,20 @@ def test_device_follows_the_cpu_with_bridges_and_keeps_the_liquid(tmp_path, buil
     assert abs(float(device["liquid0"]) - expected) <= 1e-13 * expected
 
 
-@pytest.mark.parametrize("key", ["viscosity", "evaporation_rate"])
-def test_wet_features_the_device_lacks_are_refused(key):
-    scene = random_box_scene(30)
-    scene["simulation"]["device"] = "cuda"
-    scene["liquid"] = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11, key: 1e-3}
-    with pytest.raises(SceneError, match=f"simulation.device.*liquid.{key}"):
-        wetdem.Simulation(scene)
+def test_device_follows_the_cpu_with_viscous_bridges_and_evaporation(tmp_path):
+    """Viscous bridges and evaporation (``viscous_evaporating_box``): the CPU's trajectory and films, and
+    films + bridges + evaporated constant to round-off."""
+    scene = viscous_evaporating_box()
+    cpu = wetdem.Simulation(scene)
+    total = cpu.liquid_balance()["total"]
+    cpu.advance(STEPS)
+    device = run_on_simulator(tmp_path, scene, STEPS)
+    assert_same_trajectory(cpu, device)
+    assert device["bridges0"] == cpu.n_bridges() > 0
+    assert cpu.liquid.evaporated[0] > 0.0
+    np.testing.assert_allclose(device["film0"], cpu.particles.film_volumes, rtol=0,
+                               atol=1e-12 * np.abs(cpu.particles.film_volumes).max())
+    assert abs(float(device["liquid0"]) - total) <= 1e-13 * total
 
 
 def test_device_without_a_gpu_is_refused():

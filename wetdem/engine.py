@@ -351,6 +351,28 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
             counts[c, 1] = wall_events
 
 
+@njit(cache=True, inline="always")
+def viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius, partner, image, shift, rot, law):
+    """The viscous force F and lever m of the bridge of pair k of particle i (centre x, radius r_i) with j's
+    image (wetdem.bridge_law.viscous_force; j's velocity and spin turned into i's frame across a seam): the
+    force on i is F, the torque on i −a_i m and on j −a_j m in i's frame. Returns (F, m, a_i, a_j, and the
+    cosine and sine of the turn of j's image)."""
+    j = partner[k]
+    xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
+    vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
+    wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
+    cr, sr = 1.0, 0.0
+    if shift is not None and image[k] != NO_IMAGE:
+        cr, sr = rot[image[k], 0], rot[image[k], 1]
+        if sr != 0.0:
+            vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
+            wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
+    F0, F1, F2, m0, m1, m2, ai, aj = viscous_force(
+        ri, radius[j], x0 - xj0, x1 - xj1, x2 - xj2, vel[i, 0] - vj0, vel[i, 1] - vj1, vel[i, 2] - vj2,
+        omega[i, 0], omega[i, 1], omega[i, 2], wj0, wj1, wj2, law)
+    return F0, F1, F2, m0, m1, m2, ai, aj, cr, sr
+
+
 @njit(cache=True)
 def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridge, event, f, tq, shift, rot, law):
     """The viscous force and torque (wetdem.bridge_law.viscous_force) of every bridge of particles
@@ -362,21 +384,10 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
         for k in range(start[i], start[i + 1]):
             if bridge[k] <= 0.0 or event[k] == BREAK:
                 continue
+            F0, F1, F2, m0, m1, m2, ai, aj, cr, sr = viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius,
+                                                                 partner, image, shift, rot, law)
+            turned = sr != 0.0
             j = partner[k]
-            xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
-            vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
-            wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
-            turned = False
-            cr, sr = 1.0, 0.0
-            if shift is not None and image[k] != NO_IMAGE:
-                cr, sr = rot[image[k], 0], rot[image[k], 1]
-                turned = sr != 0.0
-                if turned:
-                    vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
-                    wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
-            F0, F1, F2, m0, m1, m2, ai, aj = viscous_force(
-                ri, radius[j], x0 - xj0, x1 - xj1, x2 - xj2, vel[i, 0] - vj0, vel[i, 1] - vj1, vel[i, 2] - vj2,
-                omega[i, 0], omega[i, 1], omega[i, 2], wj0, wj1, wj2, law)
             f[i, 0] += F0
             f[i, 1] += F1
             f[i, 2] += F2
@@ -395,7 +406,7 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
 
 
 @njit(cache=True)
-def _viscous_wall_range(i0, i1, pos, vel, omega, radius, walls, wall_bridge, wall_event, f, tq, law):
+def viscous_wall_range(i0, i1, pos, vel, omega, radius, walls, wall_bridge, wall_event, f, tq, law):
     """The viscous force and torque (wetdem.bridge_law.viscous_wall_force) of every particle-wall bridge of
     particles i0 ≤ i < i1 that the force pass left standing (a volume, no rupture flagged), into f, tq."""
     kind, point, direction, wall_radius, inside, span = (walls.kind, walls.point, walls.direction, walls.radius,
@@ -440,8 +451,8 @@ def viscous_pass(P, F, NL, walls, periodic, liquid):
         _viscous_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, start, partner, image, bridge, event,
                        force[c], torque[c], shift, rot, law)
         if walls is not None and wall_bridge.shape[1] > 0:
-            _viscous_wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, walls, wall_bridge, wall_event,
-                                force[c], torque[c], law)
+            viscous_wall_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, walls, wall_bridge, wall_event,
+                               force[c], torque[c], law)
 
 
 @njit(cache=True, inline="always")

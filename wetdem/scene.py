@@ -111,8 +111,7 @@ SCHEMA = Table({
         "sort_interval": Key("int", "1", "neighbour rebuilds between spatial re-sorts (0 = never)", 10, low=0,
                              high=10 ** 9),
         "device": Key("choice", doc="where the time step runs: cpu (numba threads) or cuda (one NVIDIA GPU through "
-                      "numba-cuda, the [cuda] extra; no viscous bridges or evaporation there yet, docs/gpu.md)",
-                      default="cpu", choices=("cpu", "cuda")),
+                      "numba-cuda, the [cuda] extra; docs/gpu.md)", default="cpu", choices=("cpu", "cuda")),
         "progress": Key("bool", doc="show a progress bar on stderr", default=True),
         "max_overlap": Key("float", "1", "wetdem run stops (keeping the last checkpoint) when a touching pair "
                            "overlaps by more than this fraction of the smaller radius; 0 = no check", 0.5,
@@ -695,11 +694,6 @@ def _check_consistency(d, base_dir):
     film_file = d["liquid"]["film_file"]
     if film_file is not None and not os.path.isfile(os.path.join(base_dir, film_file)):
         raise SceneError("liquid.film_file", "file not found", film_file)
-    if sim["device"] == "cuda" and d["liquid"]["mode"] != "none":
-        for key in ("viscosity", "evaporation_rate"):
-            if d["liquid"][key]:
-                raise SceneError("simulation.device", f"cuda has no liquid.{key} yet (it must be 0 there); this "
-                                 "scene runs on the cpu", "cuda")
     kinematic = parts["kinematic"] or []
     if len(set(kinematic)) != len(kinematic):
         raise SceneError("particles.kinematic", "lists a particle twice", kinematic)

@@ -123,7 +123,7 @@ def main():
     parser.add_argument("--no-cell", action="store_true", help="leave the quarter cell out")
     parser.add_argument("--cache", default=os.path.join(HERE, "out"), help="folder of the bench packings")
     args = parser.parse_args()
-    report = dict(machine=machine(), pending=["viscous bridges and evaporation run on the cpu only"])
+    report = dict(machine=machine())
 
     def save():
         with open(args.out, "w") as f:

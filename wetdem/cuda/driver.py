@@ -20,6 +20,7 @@ import numpy as np
 from numba import cuda
 
 from .. import engine
+from ..liquid import EVAPORATION, VISCOSITY
 from ..state import Forces, empty_neighbor_list
 from . import kernels as K
 from .kernels import TPB, blocks
@@ -54,6 +55,8 @@ class DeviceEngine:
         self.walls = None if sim.walls is None else _to_device(sim.walls)
         self.wet = sim.liquid is not None
         self.liquid = _to_device(sim.liquid) if self.wet else None
+        self.viscous = self.wet and sim.liquid.lpar[VISCOSITY] > 0.0
+        self.evaporating = self.wet and sim.liquid.lpar[EVAPORATION] > 0.0
         # one force buffer, as wetdem.state.Forces with a single chunk (for close_events), and its (N, 3) views
         self.F = _to_device(Forces(np.zeros((1, n, 3)), np.zeros((1, n, 3)), np.array([0, n], np.int64),
                                    np.array([[0, n]], np.int64)))
@@ -222,7 +225,8 @@ class DeviceEngine:
         K.sort_segments[self.nb, TPB](NL.rev_start, n, NL.rev_k)
 
     def forces(self):
-        """The force pass: pair slots, the particles' gather, their wall contacts; wet, then the event pass."""
+        """The force pass: pair slots (with the bridges' viscous forces), the particles' gather, their wall
+        contacts (and wall bridges' viscous forces); wet, then the event pass."""
         sim, P, NL, nb = self.sim, self.P, self.NL, self.nb
         params = sim.params
         dt = params[engine.DT]
@@ -234,6 +238,9 @@ class DeviceEngine:
         wet = (NL.bridge, NL.event, self.flagged, L.lpar, L.lint) if self.wet else (None,) * 5
         K.pair_forces[nb, TPB](P.pos, P.vel, P.omega, P.radius, P.species, NL.start, NL.j, NL.image, NL.touch, NL.xi,
                                self.T, dt, tension, sim.friction, shift, rot, fi, ti, fj, tj, *wet)
+        if self.viscous:
+            K.viscous_slots[nb, TPB](P.pos, P.vel, P.omega, P.radius, NL.start, NL.j, NL.image, NL.bridge, NL.event,
+                                     shift, rot, L.lpar, L.lint, fi, ti, fj, tj)
         K.gather_forces[nb, TPB](NL.start, NL.rev_start, NL.rev_k, fi, ti, fj, tj, self.force, self.torque)
         if self.wet:
             self._zero(self.wall_events, 1)
@@ -241,6 +248,9 @@ class DeviceEngine:
             wall_wet = (L.wall_bridge, L.wall_event, L.wall_liquid, L.lpar, L.lint) if self.wet else (None,) * 5
             K.wall_forces[nb, TPB](P.pos, P.vel, P.omega, P.radius, P.species, self.walls, self.T, self.force,
                                    self.torque, dt, tension, sim.friction, *wall_wet, self.wall_events)
+            if self.viscous and sim.liquid.wall_bridge.shape[1] > 0:
+                K.viscous_walls[nb, TPB](P.pos, P.vel, P.omega, P.radius, self.walls, L.wall_bridge, L.wall_event,
+                                         L.lpar, L.lint, self.force, self.torque)
         if self.wet:
             self._zero(self.offsets, 1)
             K.count_flagged[nb, TPB](NL.start, self.flagged, self.offsets)
@@ -284,6 +294,8 @@ class DeviceEngine:
                     self.download()
                     return step, status
             self.forces()
+            if self.evaporating:
+                K.evaporate_step[1, 1](self.NL, self.liquid, sim.params[engine.DT])
             if step + 1 < n_steps:
                 self.kick(2, True)
             else:

@@ -11,11 +11,12 @@ import math
 
 from numba import config, cuda, float64, int64, njit
 
-from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law
+from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law, viscous_law
 from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import LISTED, PULLED, bridge_pair, kick_particle, turn_xy, wall_range
-from ..liquid import FORM, apply_events
+from ..engine import (LISTED, PULLED, bridge_pair, kick_particle, turn_xy, viscous_pair, viscous_wall_range,
+                      wall_range)
+from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..geometry.walls import move_walls, near_mask, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
                          wrap_into_sector)
@@ -375,6 +376,55 @@ def wall_forces(pos, vel, omega, radius, species, walls, T, force, torque, dt, t
                             friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
         if events > 0:
             cuda.atomic.add(wall_events, 0, events)
+
+
+@cuda.jit
+def viscous_slots(pos, vel, omega, radius, start, partner, image, bridge, event, shift, rot, lpar, lint, fi, ti, fj,
+                  tj):
+    """Each standing bridge's viscous force and torques (wetdem.engine.viscous_pair) added into its pair's
+    slots, j's turned back into its frame (a scene with liquid.viscosity > 0)."""
+    i = cuda.grid(1)
+    if i >= pos.shape[0]:
+        return
+    law = viscous_law(lpar, lint)
+    x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+    ri = radius[i]
+    for k in range(start[i], start[i + 1]):
+        if bridge[k] <= 0.0 or event[k] == BREAK:
+            continue
+        F0, F1, F2, m0, m1, m2, ai, aj, cr, sr = viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius, partner,
+                                                             image, shift, rot, law)
+        fi[k, 0] += F0
+        fi[k, 1] += F1
+        fi[k, 2] += F2
+        ti[k, 0] -= ai * m0
+        ti[k, 1] -= ai * m1
+        ti[k, 2] -= ai * m2
+        if sr != 0.0:
+            F0, F1 = turn_xy(cr, -sr, F0, F1)
+            m0, m1 = turn_xy(cr, -sr, m0, m1)
+        fj[k, 0] -= F0
+        fj[k, 1] -= F1
+        fj[k, 2] -= F2
+        tj[k, 0] -= aj * m0
+        tj[k, 1] -= aj * m1
+        tj[k, 2] -= aj * m2
+
+
+@cuda.jit
+def viscous_walls(pos, vel, omega, radius, walls, wall_bridge, wall_event, lpar, lint, force, torque):
+    """Each particle's standing wall bridges' viscous force and torque (wetdem.engine.viscous_wall_range)."""
+    i = cuda.grid(1)
+    if i < pos.shape[0]:
+        viscous_wall_range(i, i + 1, pos, vel, omega, radius, walls, wall_bridge, wall_event, force, torque,
+                           viscous_law(lpar, lint))
+
+
+@cuda.jit
+def evaporate_step(NL, liquid, dt):
+    """One thread: one step of evaporation (wetdem.liquid.evaporate), serially in array order as on the CPU."""
+    if cuda.grid(1) == 0:
+        evaporate(NL, liquid, dt)
 
 
 # ---- liquid events -------------------------------------------------------------------------------------
