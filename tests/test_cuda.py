@@ -137,11 +137,12 @@ def test_device_follows_the_cpu_with_rough_moving_walls_and_repeats_its_bits(tmp
         assert np.array_equal(device[name + "0"], device[name + "1"])
 
 
-@pytest.mark.parametrize("build", [wet_seam_cluster, wet_periodic_box])
+@pytest.mark.parametrize("build", [wet_seam_cluster, wet_periodic_box, viscous_evaporating_box])
 def test_device_follows_the_cpu_with_bridges_and_keeps_the_liquid(tmp_path, build):
-    """Migration across a seam and fixed bridges in a periodic box: the same trajectory, the same bridges,
-    formations and ruptures and the same films as the CPU, and the liquid: the start's total (migration),
-    V_b per bridge (fixed), to round-off."""
+    """Migration across a seam, fixed bridges in a periodic box, migration there with viscous bridges and
+    evaporation: the same trajectory, the same bridges, formations and ruptures and the same films as the
+    CPU, and the liquid to round-off: the start's total, evaporated liquid included (migration), V_b per
+    bridge (fixed)."""
     scene = build()
     cpu = wetdem.Simulation(scene)
     total = cpu.liquid_balance()["total"]
@@ -150,27 +151,13 @@ def test_device_follows_the_cpu_with_bridges_and_keeps_the_liquid(tmp_path, buil
     assert_same_trajectory(cpu, device)
     assert device["bridges0"] == cpu.n_bridges() > 0
     assert device["tally0"].tolist() == cpu.liquid.tally.tolist()
+    if scene["liquid"].get("evaporation_rate"):
+        assert cpu.liquid.evaporated[0] > 0.0
     np.testing.assert_allclose(device["film0"], cpu.particles.film_volumes, rtol=0,
                                atol=1e-12 * max(np.abs(cpu.particles.film_volumes).max(), 1e-30))
     # migration moves the liquid of the start; fixed mode puts V_b into every bridge and tracks nothing else
     expected = total if scene["liquid"]["mode"] == "migration" else scene["liquid"]["bridge_volume"] * cpu.n_bridges()
     assert abs(float(device["liquid0"]) - expected) <= 1e-13 * expected
-
-
-def test_device_follows_the_cpu_with_viscous_bridges_and_evaporation(tmp_path):
-    """Viscous bridges and evaporation (``viscous_evaporating_box``): the CPU's trajectory and films, and
-    films + bridges + evaporated constant to round-off."""
-    scene = viscous_evaporating_box()
-    cpu = wetdem.Simulation(scene)
-    total = cpu.liquid_balance()["total"]
-    cpu.advance(STEPS)
-    device = run_on_simulator(tmp_path, scene, STEPS)
-    assert_same_trajectory(cpu, device)
-    assert device["bridges0"] == cpu.n_bridges() > 0
-    assert cpu.liquid.evaporated[0] > 0.0
-    np.testing.assert_allclose(device["film0"], cpu.particles.film_volumes, rtol=0,
-                               atol=1e-12 * np.abs(cpu.particles.film_volumes).max())
-    assert abs(float(device["liquid0"]) - total) <= 1e-13 * total
 
 
 def test_device_without_a_gpu_is_refused():

@@ -373,6 +373,29 @@ def viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius, partner, image, 
     return F0, F1, F2, m0, m1, m2, ai, aj, cr, sr
 
 
+@njit(cache=True, inline="always")
+def add_load(f, tq, a, F0, F1, F2, m0, m1, m2, lever):
+    """The force F onto f[a] and the torque −lever m onto tq[a]."""
+    f[a, 0] += F0
+    f[a, 1] += F1
+    f[a, 2] += F2
+    tq[a, 0] -= lever * m0
+    tq[a, 1] -= lever * m1
+    tq[a, 2] -= lever * m2
+
+
+@njit(cache=True, inline="always")
+def add_pair_load(fa, ta, a, fb, tb, b, F0, F1, F2, m0, m1, m2, ai, aj, cr, sr):
+    """A pair's force F on i and lever m (torques −a_i m on i, −a_j m on j, in i's frame) added to row a of
+    (fa, ta) for i, and −F, −a_j m turned back into j's frame (by the angle of cosine cr, sine sr) to row b of
+    (fb, tb) for j."""
+    add_load(fa, ta, a, F0, F1, F2, m0, m1, m2, ai)
+    if sr != 0.0:
+        F0, F1 = turn_xy(cr, -sr, F0, F1)
+        m0, m1 = turn_xy(cr, -sr, m0, m1)
+    add_load(fb, tb, b, -F0, -F1, -F2, m0, m1, m2, aj)
+
+
 @njit(cache=True)
 def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridge, event, f, tq, shift, rot, law):
     """The viscous force and torque (wetdem.bridge_law.viscous_force) of every bridge of particles
@@ -386,23 +409,7 @@ def _viscous_range(i0, i1, pos, vel, omega, radius, start, partner, image, bridg
                 continue
             F0, F1, F2, m0, m1, m2, ai, aj, cr, sr = viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius,
                                                                  partner, image, shift, rot, law)
-            turned = sr != 0.0
-            j = partner[k]
-            f[i, 0] += F0
-            f[i, 1] += F1
-            f[i, 2] += F2
-            tq[i, 0] -= ai * m0
-            tq[i, 1] -= ai * m1
-            tq[i, 2] -= ai * m2
-            if turned:
-                F0, F1 = turn_xy(cr, -sr, F0, F1)
-                m0, m1 = turn_xy(cr, -sr, m0, m1)
-            f[j, 0] -= F0
-            f[j, 1] -= F1
-            f[j, 2] -= F2
-            tq[j, 0] -= aj * m0
-            tq[j, 1] -= aj * m1
-            tq[j, 2] -= aj * m2
+            add_pair_load(f, tq, i, f, tq, partner[k], F0, F1, F2, m0, m1, m2, ai, aj, cr, sr)
 
 
 @njit(cache=True)
@@ -426,12 +433,7 @@ def viscous_wall_range(i0, i1, pos, vel, omega, radius, walls, wall_bridge, wall
             F0, F1, F2, m0, m1, m2, a = viscous_wall_force(radius[i], dist, n0, n1, n2, vel[i, 0] - u0,
                                                            vel[i, 1] - u1, vel[i, 2] - u2, omega[i, 0],
                                                            omega[i, 1], omega[i, 2], law)
-            f[i, 0] += F0
-            f[i, 1] += F1
-            f[i, 2] += F2
-            tq[i, 0] -= a * m0
-            tq[i, 1] -= a * m1
-            tq[i, 2] -= a * m2
+            add_load(f, tq, i, F0, F1, F2, m0, m1, m2, a)
 
 
 @njit(cache=True, parallel=True)

@@ -14,8 +14,8 @@ from numba import config, cuda, float64, int64, njit
 from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law, viscous_law
 from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import (LISTED, PULLED, bridge_pair, kick_particle, turn_xy, viscous_pair, viscous_wall_range,
-                      wall_range)
+from ..engine import (LISTED, PULLED, add_pair_load, bridge_pair, kick_particle, turn_xy, viscous_pair,
+                      viscous_wall_range, wall_range)
 from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..geometry.walls import move_walls, near_mask, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
@@ -394,21 +394,7 @@ def viscous_slots(pos, vel, omega, radius, start, partner, image, bridge, event,
             continue
         F0, F1, F2, m0, m1, m2, ai, aj, cr, sr = viscous_pair(k, i, x0, x1, x2, ri, pos, vel, omega, radius, partner,
                                                              image, shift, rot, law)
-        fi[k, 0] += F0
-        fi[k, 1] += F1
-        fi[k, 2] += F2
-        ti[k, 0] -= ai * m0
-        ti[k, 1] -= ai * m1
-        ti[k, 2] -= ai * m2
-        if sr != 0.0:
-            F0, F1 = turn_xy(cr, -sr, F0, F1)
-            m0, m1 = turn_xy(cr, -sr, m0, m1)
-        fj[k, 0] -= F0
-        fj[k, 1] -= F1
-        fj[k, 2] -= F2
-        tj[k, 0] -= aj * m0
-        tj[k, 1] -= aj * m1
-        tj[k, 2] -= aj * m2
+        add_pair_load(fi, ti, k, fj, tj, k, F0, F1, F2, m0, m1, m2, ai, aj, cr, sr)
 
 
 @cuda.jit
