@@ -77,11 +77,12 @@ def wet_periodic_box():
 
 
 def viscous_evaporating_box():
-    """The periodic box with liquid migration, the bridges' viscous forces (water, 1 mPa s) and evaporation
-    at k = 20 /s."""
+    """The periodic box lowered onto its floor, with liquid migration, bridges to the floor and lid fed by the
+    films (liquid.walls = dry), the bridges' viscous forces (water, 1 mPa s) and evaporation at k = 20 /s."""
     scene = periodic_box()
+    scene["particles"]["positions"] = (np.array(scene["particles"]["positions"]) - [0.0, 0.0, 2.5e-4]).tolist()
     scene["liquid"] = {"mode": "migration", "film_volume": 1e-11, "max_bridge_volume": 4e-11, "viscosity": 1e-3,
-                       "evaporation_rate": 20.0}
+                       "evaporation_rate": 20.0, "walls": "dry"}
     return scene
 
 
