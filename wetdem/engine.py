@@ -41,7 +41,7 @@ GROW_PAIRS = 1
 LOST_CONTACT = 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
                 tension, friction, shift, rot, bridge, event, pending, lpar, lint):
     """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
@@ -102,9 +102,13 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                 vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
                 wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
             sj = species[j]
-            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
+            sx, sy, sz = 0.0, 0.0, 0.0
+            if friction:
+                sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
+            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj, sx, sy, sz = sphere_contact(
                 d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
-                kn_t[si, sj], gn_t[si, sj], kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], tension, friction, xi, k, dt)
+                kn_t[si, sj], gn_t[si, sj], kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], tension, friction, sx, sy, sz,
+                dt)
             F0, F1, F2 = fn * n0, fn * n1, fn * n2
             if bridge is not None:
                 volume = bridge[k]
@@ -121,6 +125,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                     deferred += 1
             touch[k] = 1
             if friction:
+                xi[k, 0], xi[k, 1], xi[k, 2] = sx, sy, sz
                 F0 += t0
                 F1 += t1
                 F2 += t2
@@ -297,8 +302,9 @@ def wall_range(i0, i1, pos, vel, omega, radius, species, walls, T, f, tq, dt, te
                     events += 1
             touch[i, w] = 1
             if friction:
-                t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i], w,
-                                            dt, kt_t[si, sw], gt_t[si, sw], mu_t[si, sw], abs(fn))
+                t0, t1, t2, xi[i, w, 0], xi[i, w, 1], xi[i, w, 2] = coulomb_spring(
+                    n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi[i, w, 0], xi[i, w, 1], xi[i, w, 2],
+                    dt, kt_t[si, sw], gt_t[si, sw], mu_t[si, sw], abs(fn))
                 F0 += t0
                 F1 += t1
                 F2 += t2

@@ -10,15 +10,15 @@ from .tangential import coulomb_spring
 
 @njit(cache=True, inline="always")
 def sphere_contact(d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
-                   kn, gn, kt, gt, mu, tension, friction, xi, k, dt):
+                   kn, gn, kt, gt, mu, tension, friction, sx, sy, sz, dt):
     """Forces of the touching pair (i, j), d = x_i − x_j' (j's image), |d|² = dist2 < (r_i + r_j)² = rsum².
 
     n̂ = d/|d|, overlap δ = r_i + r_j − |d|, lever arms a_i = r_i − δ/2, a_j = r_j − δ/2 (contact point
     halfway through the overlap); contact velocity v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n̂, v_n = v_c·n̂.
     The normal force f_n n̂ (``linear_spring_dashpot``, kn [N/m], gn [kg/s]) and, with ``friction``, the
-    tangential force f_t of the spring xi[k] [m] (``coulomb_spring``, updated in place; kt, gt, μ) and the
+    tangential force f_t of the spring ξ = (sx, sy, sz) [m] (``coulomb_spring``; kt, gt, μ) and the
     lever m = n̂ × f_t, so that the torque on i is −a_i m and on j −a_j m (in i's frame).
-    Returns (n̂, f_n, f_t, m, a_i, a_j); f_t = m = 0 without friction."""
+    Returns (n̂, f_n, f_t, m, a_i, a_j, ξ'), ξ' the updated spring; f_t = m = 0 and ξ' = ξ without friction."""
     dist = math.sqrt(dist2)
     inv = 1.0 / dist
     n0, n1, n2 = d0 * inv, d1 * inv, d2 * inv
@@ -36,12 +36,12 @@ def sphere_contact(d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2
     t0, t1, t2 = 0.0, 0.0, 0.0
     m0, m1, m2 = 0.0, 0.0, 0.0
     if friction:
-        t0, t1, t2 = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, xi, k, dt, kt, gt, mu,
-                                    abs(fn))
+        t0, t1, t2, sx, sy, sz = coulomb_spring(n0, n1, n2, c0 - vn * n0, c1 - vn * n1, c2 - vn * n2, sx, sy, sz,
+                                                dt, kt, gt, mu, abs(fn))
         m0 = n1 * t2 - n2 * t1
         m1 = n2 * t0 - n0 * t2
         m2 = n0 * t1 - n1 * t0
-    return n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj
+    return n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj, sx, sy, sz
 
 
 @njit(cache=True, inline="always")

@@ -15,16 +15,17 @@ def coulomb_cap(fx, fy, fz, limit):
 
 
 @njit(cache=True, inline="always")
-def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
-    """Tangential force [N] from the spring ξ = xi[k] (updated in place), Cundall & Strack (1979).
+def coulomb_spring(nx, ny, nz, vtx, vty, vtz, sx, sy, sz, dt, kt, gt, mu, fn_abs):
+    """Tangential force [N] from the spring ξ = (sx, sy, sz) [m], and the updated spring; Cundall & Strack (1979).
 
     ξ is first rotated into the current tangent plane (projected on it and rescaled to its old
     length), then incremented by v_t dt. The trial force f_t = −k_t ξ − γ_t v_t is truncated at the
     Coulomb limit μ|f_n|, |f_n| the elastic-dissipative normal force (never the capillary force);
     when it is, ξ is reset to the value that gives exactly that force: ξ = −(f_t + γ_t v_t)/k_t.
-    Returns the force on particle i (contact normal n̂ points from j to i, v_t is v_i − v_j there).
+    Returns the force on particle i (contact normal n̂ points from j to i, v_t is v_i − v_j there) and the
+    new ξ. Scalars in and out: a caller in a hot loop loads and stores ξ itself (an array passed into an
+    inlined function costs a reference count per call where numba does not prune it).
     """
-    sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
     old2 = sx * sx + sy * sy + sz * sz
     if old2 > 0.0:
         sn = sx * nx + sy * ny + sz * nz
@@ -45,7 +46,4 @@ def coulomb_spring(nx, ny, nz, vtx, vty, vtz, xi, k, dt, kt, gt, mu, fn_abs):
         sx = -(fx + gt * vtx) / kt
         sy = -(fy + gt * vty) / kt
         sz = -(fz + gt * vtz) / kt
-    xi[k, 0] = sx
-    xi[k, 1] = sy
-    xi[k, 2] = sz
-    return fx, fy, fz
+    return fx, fy, fz, sx, sy, sz

@@ -293,9 +293,13 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
                 vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
                 wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
             sj = species[j]
-            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj = sphere_contact(
+            sx, sy, sz = 0.0, 0.0, 0.0
+            if friction:
+                sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
+            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj, sx, sy, sz = sphere_contact(
                 d0, d1, d2, dist2, rsum, ri, radius[j], vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
-                T.kn[si, sj], T.gn[si, sj], T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], tension, friction, xi, k, dt)
+                T.kn[si, sj], T.gn[si, sj], T.kt[si, sj], T.gt[si, sj], T.mu[si, sj], tension, friction, sx, sy, sz,
+                dt)
             F0, F1, F2 = fn * n0, fn * n1, fn * n2
             if bridge is not None:
                 if bridge[k] > 0.0:
@@ -308,6 +312,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
                     event[k] = FORM
             touch[k] = 1
             if friction:
+                xi[k, 0], xi[k, 1], xi[k, 2] = sx, sy, sz
                 F0 += t0
                 F1 += t1
                 F2 += t2
