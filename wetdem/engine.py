@@ -12,6 +12,8 @@ separate specialisation without that code.
 """
 import math
 
+import numpy as np
+
 from numba import njit, prange
 
 from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
@@ -63,20 +65,20 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     contact, convention = law.contact, law.convention
     general = touching_needs_law(law)
     listed = 0
-    for i in range(i0, i1):
+    for i in range(np.uint64(i0), np.uint64(i1)):
         x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
         ri = radius[i]
         vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
         wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
-        si = species[i]
+        si = np.uint32(species[i])
         deferred = 0        # pairs with bridge work for _bridges_of
-        for k in range(start[i], start[i + 1]):
-            j = partner[k]
+        for k in range(np.uint64(start[i]), np.uint64(start[i + np.uint64(1)])):
+            j = np.uint32(partner[k])
             xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
             turned = False
             cr, sr = 1.0, 0.0
             if shift is not None:
-                code = image[k]
+                code = np.uint32(image[k])
                 if code != NO_IMAGE:
                     cr, sr = rot[code, 0], rot[code, 1]
                     turned = sr != 0.0
@@ -101,7 +103,7 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             if turned:
                 vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
                 wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
-            sj = species[j]
+            sj = np.uint32(species[j])
             sx, sy, sz = 0.0, 0.0, 0.0
             if friction:
                 sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
