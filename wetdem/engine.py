@@ -57,7 +57,9 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
     counts every array taken out of a tuple and every array passed into an inlined per-particle
     function, each count an atomic operation per particle, and whether LLVM prunes them depends on
     unrelated code. A call, even one rarely made, keeps its ~70 array fields live through the loop, so
-    the rare bridge work is left to ``_bridges_of``."""
+    the rare bridge work is left to ``_bridges_of``. The contact laws get the spring ξ as scalars and
+    return it (the loop stores xi[k]); the indices are unsigned, so numba adds no negative-index wrap
+    to an array access, and the numpy error model adds no zero-division branch to a division."""
     kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
     law = DRY
     if lpar is not None:
