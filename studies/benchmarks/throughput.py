@@ -52,6 +52,7 @@ def run(args):
     runs = runs_of_case([m for m in args.liquid.split(",") if m], [p for p in args.peers.split(",") if p])
     packings = {n: settled_packing(n, args.cache) for n in sizes}
     for rep, n, th, peer, liquid in interleaved(sizes, threads, runs, args.repeats):
+        rep += args.first_repeat
         if peer is None:
             row = _wetdem_run(n, th, max(100, int(WETDEM_PARTICLE_STEPS / n)), packings[n], liquid)
         else:
@@ -174,6 +175,8 @@ def main():
                     help="scenes (wetdem.bench.LIQUID); each peer runs those of them it can (PEER_SCENES)")
     ap.add_argument("--peers", default="liggghts,yade")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--first-repeat", type=int, default=0,
+                    help="number of the first repeat (a later sitting that adds repeats to a tag)")
     ap.add_argument("--cache", default=os.path.join(HERE, "out"))
     ap.add_argument("--rows", default=ROWS_PATH[0], help="JSON-lines file of the measured rows")
     args = ap.parse_args()
