@@ -1100,7 +1100,8 @@ BOUND_NAMES = {0: "open", MIRROR: "mirror", PERIODIC: "periodic"}
 ZONES = ["all", "band", "outside"]
 
 
-def _ratio(a, b):
+def ratio_or_nan(a, b):
+    """a/b elementwise where b > 0, NaN where b ≤ 0 (an empty bin), without a division warning."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(b > 0, a / np.where(b > 0, b, 1.0), np.nan)
 
@@ -1184,11 +1185,11 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     mom = np.stack([ch[f"momentum_{a}"] for a in range(3)], axis=1)
     put("momentum_density", mom / vol[:, None], "kg m-2 s-1", "momentum density sum m v W, components "
         + ", ".join(comps), shape=vdims)
-    velocity = _ratio(mom, ch["mass"][:, None])
+    velocity = ratio_or_nan(mom, ch["mass"][:, None])
     ratio("velocity", velocity, "m s-1", "mass-weighted mean particle velocity (momentum / mass), components "
           + ", ".join(comps), shape=vdims)
     if cyl:
-        spin = _ratio(ch["angular_momentum"], ch["inertia"])
+        spin = ratio_or_nan(ch["angular_momentum"], ch["inertia"])
         ratio("angular_velocity", spin, "rad s-1",
               "angular velocity about the z axis, omega = sum m (x v_y - y v_x) / sum m (x^2 + y^2)")
         if omega != 0.0:
@@ -1211,7 +1212,7 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
     put("stress_capillary", capillary, "Pa", "stress of the bridge forces, capillary and viscous (line-integral "
         "kernel)", shape=tdims, comment=stress_note)
     put("stress", total, "Pa", "total stress: kinetic + contact + capillary", shape=tdims, comment=stress_note)
-    temperature = _ratio(kinetic[:, 0] + kinetic[:, 1] + kinetic[:, 2], 3.0 * ch["mass"] / vol)
+    temperature = ratio_or_nan(kinetic[:, 0] + kinetic[:, 1] + kinetic[:, 2], 3.0 * ch["mass"] / vol)
     ratio("granular_temperature", temperature, "m2 s-2", "granular temperature T = tr(stress_kinetic) / (3 rho)")
     pressure = (total[:, 0] + total[:, 1] + total[:, 2]) / 3.0
     put("pressure", pressure, "Pa", "pressure P = tr(stress) / 3 (compressive positive)")
@@ -1244,8 +1245,8 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
         shear = np.sqrt(2.0 * (strain ** 2).sum(axis=(0, 1)))
         rate_text = "shear rate sqrt(2 D':D'), D' the deviatoric part of the symmetric velocity gradient"
     put("shear_rate", shear, "s-1", rate_text + " (coarse-grained velocity, central differences)")
-    diameter = _ratio(ch["diameter"], ch["number"])
-    grain_density = _ratio(ch["mass"], ch["volume"])
+    diameter = ratio_or_nan(ch["diameter"], ch["number"])
+    grain_density = ratio_or_nan(ch["mass"], ch["volume"])
     root = np.sqrt(np.where(positive, pressure, np.nan) / grain_density)
     ratio("inertial_number", shear * diameter / root, "1",
           "inertial number I = shear_rate d / sqrt(P / rho_p), d the mean particle diameter, rho_p the particles' "
@@ -1260,22 +1261,22 @@ def fields_dataset(grid, acc, omega=0.0, t_start=0.0, t_end=0.0, interval=0.0, b
           "bridges (pair = bridge) of n n, averaged per particle (trace: the coordination number)",
           shape=(dims[0], "pair", "tensor_component") + dims[1:])
     liquid = ch["film"] + ch["bridge"]
-    ratio("water_content", _ratio(liquid, ch["volume"]), "1",
+    ratio("water_content", ratio_or_nan(liquid, ch["volume"]), "1",
           "water content: film + bridge liquid volume per solid volume")
-    ratio("water_content_film", _ratio(ch["film"], ch["volume"]), "1", "film liquid volume per solid volume")
-    ratio("water_content_bridge", _ratio(ch["bridge"], ch["volume"]), "1",
+    ratio("water_content_film", ratio_or_nan(ch["film"], ch["volume"]), "1", "film liquid volume per solid volume")
+    ratio("water_content_bridge", ratio_or_nan(ch["bridge"], ch["volume"]), "1",
           "bridge liquid volume (at the contact points; particle-wall bridges with the particle) per solid volume")
     put("liquid_volume", liquid, "m3", "film + bridge liquid volume in the bin")
     put("liquid_volume_film", ch["film"], "m3", "film liquid volume in the bin")
     put("liquid_volume_bridge", ch["bridge"], "m3", "bridge liquid volume in the bin")
-    ratio("water_content_grain", _ratio(ch["grain_liquid"], ch["volume"]), "1",
+    ratio("water_content_grain", ratio_or_nan(ch["grain_liquid"], ch["volume"]), "1",
           "water content with each grain's own liquid (film + its shares of its bridges + its wall bridges) at its "
           "centre, per solid volume")
     put("liquid_volume_grain", ch["grain_liquid"], "m3",
         "each grain's own liquid (film + its shares of its bridges + its wall bridges) binned at its centre")
-    ratio("coordination_number", _ratio(ch["contacts"], ch["number"]), "1",
+    ratio("coordination_number", ratio_or_nan(ch["contacts"], ch["number"]), "1",
           "touching particle-particle contacts per particle")
-    ratio("wet_coordination_number", _ratio(ch["bridges"], ch["number"]), "1",
+    ratio("wet_coordination_number", ratio_or_nan(ch["bridges"], ch["number"]), "1",
           "particle-particle capillary bridges per particle (touching or separated)")
 
     coords = {}

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from ..fields import FieldAccumulator
+from ..fields import FieldAccumulator, ratio_or_nan
 
 
 class LiquidWindows:
@@ -48,9 +48,7 @@ class LiquidWindows:
         for k in range(self.n):
             ch = self.acc.channels(k)
             inertia = ch["inertia"][:, 0, :]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                spin = np.where(inertia > 0, ch["angular_momentum"][:, 0, :] / np.where(inertia > 0, inertia, 1.0),
-                                np.nan)
+            spin = ratio_or_nan(ch["angular_momentum"][:, 0, :], inertia)
             solid.append(ch["volume"][:, 0, :] / bin_volume)
             ratio.append(spin / omega if omega != 0.0 else np.full_like(spin, np.nan))
         return np.stack(solid), np.stack(ratio)
