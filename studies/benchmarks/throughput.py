@@ -3,6 +3,7 @@
     PYTHONPATH=. python studies/benchmarks/throughput.py run --tag TAG      # measure (about 70 min with 320 000)
     PYTHONPATH=. python studies/benchmarks/throughput.py memory --tag TAG   # peak memory, 1.28 M
     PYTHONPATH=. python studies/benchmarks/throughput.py table --tag TAG    # rewrite the docs tables
+    PYTHONPATH=. python studies/benchmarks/throughput.py table --tag TAG --repeat 0 --print   # one repeat's tables
 
 ``run`` measures every (N, threads) case once per repeat, A B A B (wetdem dry, fixed-volume bridges,
 migration, then the peers on the very same packing file), and appends one JSON row per run to
@@ -83,12 +84,12 @@ def memory(args):
                      peak_rss_per_particle=res["peak_rss"] / n))
 
 
-def _medians(tag):
+def _medians(tag, repeat=None):
     groups = {}
     with open(ROWS_PATH[0]) as fh:
         for line in fh:
             r = json.loads(line)
-            if r.get("tag") == tag and "particle_steps_per_s" in r:
+            if r.get("tag") == tag and "particle_steps_per_s" in r and repeat in (None, r["repeat"]):
                 groups.setdefault((r["code"], r["n"], r["threads"]), []).append(r["particle_steps_per_s"])
     return {k: (statistics.median(v), len(v)) for k, v in groups.items()}
 
@@ -97,9 +98,10 @@ def _m(value):
     return f"{value / 1e6:.2f} M"
 
 
-def tables(tag):
-    """The markdown tables of one tag: peers, wet against dry, threads and N scaling, memory."""
-    med = _medians(tag)
+def tables(tag, repeat=None):
+    """The markdown tables of one tag (of its repeat ``repeat`` only, if given): peers, wet against dry,
+    threads and N scaling, memory."""
+    med = _medians(tag, repeat)
     sizes = sorted({n for (_, n, _) in med})
     threads = sorted({t for (_, _, t) in med})
     get = lambda code, n, t: med.get((code, n, t), (None, 0))[0]
@@ -154,8 +156,12 @@ def tables(tag):
 
 
 def table(args):
+    if args.print:
+        for name, body in tables(args.tag, args.repeat).items():
+            print(f"<!-- {name} -->\n{body}\n")
+        return
     text = open(DOC).read()
-    for name, body in tables(args.tag).items():
+    for name, body in tables(args.tag, args.repeat).items():
         pattern = re.compile(rf"(<!-- throughput:{name} -->\n)(?:.*?\n)?(<!-- /throughput:{name} -->)", re.S)
         if not pattern.search(text):
             print(f"docs/performance.md has no <!-- throughput:{name} --> block; table:\n{body}\n")
@@ -178,6 +184,8 @@ def main():
     ap.add_argument("--first-repeat", type=int, default=0,
                     help="number of the first repeat (a later sitting that adds repeats to a tag)")
     ap.add_argument("--cache", default=os.path.join(HERE, "out"))
+    ap.add_argument("--repeat", type=int, default=None, help="table: only this repeat's rows (default: medians of all)")
+    ap.add_argument("--print", action="store_true", help="table: print the tables instead of rewriting the docs")
     ap.add_argument("--rows", default=ROWS_PATH[0], help="JSON-lines file of the measured rows")
     args = ap.parse_args()
     ROWS_PATH[0] = args.rows
