@@ -2,7 +2,8 @@
 
 Two bridge volumes of a thin mini cell (300 free particles, 0.1 s of shear after one shared settling), a
 migration run matched to one of them, and a run that fails on purpose; then a re-run that skips what is
-complete and redoes a run whose done.json is gone. One LocalCluster serves the whole module (the numba
+complete and redoes a run whose done.json is gone; a checkout without the settled filling, and complete runs
+whose inputs changed (refused, kept). One LocalCluster serves the whole module (the numba
 kernels load from the on-disk cache in its worker processes once).
 """
 import json
@@ -164,6 +165,30 @@ def test_study_end_to_end(cluster, tiny, capsys):
     by = {r["name"]: r for r in results}
     assert all(by[n]["skipped"] for n in ("settle", "fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"))
     assert by["settle"]["start"] == str(moved / "runs" / "settle" / "settled.npz")
+
+    # a checkout without the filling (settled.npz): the settling is made again under its recorded key, with the
+    # new file's SHA-256, and the runs made from it stay complete
+    settle_done = json.loads((moved / "runs" / "settle" / "done.json").read_text())
+    os.remove(moved / "runs" / "settle" / "settled.npz")
+    results, _ = run_study(load_study(str(moved / tiny.name)), scheduler=cluster.scheduler_address, progress=False)
+    by = {r["name"]: r for r in results}
+    assert by["settle"]["status"] == "complete" and not by["settle"]["skipped"]
+    remade = json.loads((moved / "runs" / "settle" / "done.json").read_text())
+    assert remade["key"] == settle_done["key"] and remade["settings"] == settle_done["settings"]
+    from wetdem.study.tasks import file_sha256
+    assert remade["result"]["sha256"] == file_sha256(moved / "runs" / "settle" / "settled.npz")
+    assert all(by[n]["skipped"] for n in ("fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"))
+
+    # inputs changed under complete runs: each is refused with one line naming its folder, and kept as it was
+    kept = (moved / "runs" / "fixed-wetdem-20nl" / "study.nc").read_bytes()
+    (moved / tiny.name).write_text((moved / tiny.name).read_text().replace("duration = 0.1", "duration = 0.12"))
+    results, _ = run_study(load_study(str(moved / tiny.name)), scheduler=cluster.scheduler_address, progress=False)
+    by = {r["name"]: r for r in results}
+    for name in ("fixed-wetdem-5nl", "fixed-wetdem-20nl"):
+        assert by[name]["status"] == "failed" and "holds a complete run made with other inputs" in by[name]["error"]
+        assert name in by[name]["error"]
+    assert (moved / "runs" / "fixed-wetdem-20nl" / "study.nc").read_bytes() == kept
+    assert json.loads((moved / "runs" / "fixed-wetdem-20nl" / "done.json").read_text())["status"] == "complete"
 
 
 SEEDS = TINY.split("[settle]")[0].replace('name = "tiny"', 'name = "seeds"').replace("duration = 0.1", "duration = 0.04") \

@@ -5,6 +5,7 @@ complete run was already there) or failed with the error.
 A run writes what ``wetdem run`` writes, through the same recorders and writers (wetdem.io), then
 study.nc (wetdem.study.dataset) and, last, done.json.
 """
+import hashlib
 import json
 import os
 import time
@@ -12,7 +13,7 @@ import traceback
 
 from ..analysis import study_bridge_volume
 from ..fields import FieldRecorder
-from ..errors import SceneError
+from ..errors import OutFolderError, SceneError
 from ..io.atomic import atomic_path, inputs_key, write_text
 from ..io.checkpoint import SkipFirst, load_checkpoint, load_recorders, save_checkpoint
 from ..io.fields_file import write_fields
@@ -52,6 +53,25 @@ def _read_done(folder, key_of):
 def _write_done(folder, record):
     with atomic_path(os.path.join(folder, "done.json"), ".json") as tmp, open(tmp, "w") as fh:
         json.dump(record, fh, indent=1, default=float)
+
+
+def _refuse_other_inputs(folder, name):
+    """Raise if ``folder`` holds a complete run whose record does not match the inputs now (a changed setting
+    or settling): a study never overwrites a complete run; the user moves it away to run it again."""
+    try:
+        with open(os.path.join(folder, "done.json")) as fh:
+            done = json.load(fh)
+    except (OSError, ValueError):
+        return
+    if done.get("status") == "complete":
+        raise OutFolderError(name, f"{folder} holds a complete run made with other inputs (done.json key "
+                             f"{done.get('key')}); it is kept as it is: move the folder away to run it again")
+
+
+def file_sha256(path):
+    """SHA-256 of a file's bytes (hex): which filling a run started from."""
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
 
 
 def _clear_done(folder):
@@ -99,6 +119,14 @@ def settle_task(study, seed=None, check_only=False):
             return dict(done["result"], start=path, skipped=True)
         if check_only:
             return None
+        names = setting_names(scene.settings(folder))
+        if done is not None:
+            # the record matches but its filling is missing (a checkout without it): made again under the
+            # record's key, so that the complete runs made from this settling stay complete; the new
+            # filling's bits may differ from the lost one's (another CPU), its SHA-256 is recorded
+            key, names = done["key"], done.get("settings", names)
+        else:
+            _refuse_other_inputs(folder, name)
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         t0 = time.perf_counter()
@@ -108,10 +136,10 @@ def settle_task(study, seed=None, check_only=False):
         free = int((sim.P.inv_mass > 0).sum())
         result = {"name": name, "status": "complete", "key": key, "start": path, "wall_s": wall,
                   "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
-                  "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy()}
+                  "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy(), "sha256": file_sha256(path)}
         _write_done(folder, {"name": name, "key": key, "status": "complete",
                              "result": dict(result, start=os.path.basename(path)),   # no machine paths kept
-                             "settings": setting_names(scene.settings(folder))})
+                             "settings": names})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
         return failure_result(name, exc)
@@ -151,9 +179,13 @@ def run_task(study, run, settled=None, matched=None, check_only=False):
             return dict(done["result"], skipped=True)
         if check_only:
             return None
+        if done is None:        # (a complete record of these inputs without its study.nc is done again)
+            _refuse_other_inputs(folder, name)
         os.makedirs(folder, exist_ok=True)
         _clear_done(folder)
         result = _simulate(study, run, scene, folder, key)
+        if settled is not None and settled.get("sha256"):
+            result["filling_sha256"] = settled["sha256"]
         _write_done(folder, {"name": name, "key": key, "status": "complete", "result": result,
                             "settings": setting_names(scene.settings(folder))})
         return dict(result, skipped=False)
