@@ -175,7 +175,7 @@ def test_study_end_to_end(cluster, tiny, capsys):
     assert by["settle"]["status"] == "complete" and not by["settle"]["skipped"]
     remade = json.loads((moved / "runs" / "settle" / "done.json").read_text())
     assert remade["key"] == settle_done["key"] and remade["settings"] == settle_done["settings"]
-    from wetdem.study.tasks import file_sha256
+    from wetdem.io.atomic import file_sha256
     assert remade["result"]["sha256"] == file_sha256(moved / "runs" / "settle" / "settled.npz")
     assert all(by[n]["skipped"] for n in ("fixed-wetdem-5nl", "fixed-wetdem-20nl", "migration-wetdem-20nl"))
 

@@ -95,3 +95,8 @@ def inputs_key(*parts):
         h.update(json.dumps(part, sort_keys=True, default=str).encode())
     return h.hexdigest()[:16]
 
+
+def file_sha256(path):
+    """SHA-256 of a file's bytes (hex): the identity of an input file (a run's start, a settled filling)."""
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()

@@ -25,7 +25,6 @@ STUDY_OUT/peers/CODE-RUN; an interrupted one (no done.json) is started again.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import os
@@ -219,7 +218,7 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, code="liggght
     from .. import Simulation, load_scene
     from ..fields import FieldRecorder
     from ..geometry.split_bottom import angular_velocity, sector_angle
-    from ..io.atomic import inputs_key
+    from ..io.atomic import file_sha256, inputs_key
     from ..io.state_file import load_state
     if code not in CODES:
         raise ValueError(f"code {code!r}: the peers are " + ", ".join(CODES))
@@ -230,8 +229,8 @@ def run_cell(scene_path, start, out, overrides=None, duration=1.0, code="liggght
         raise SceneError("geometry.kind", "the peers run the split-bottom cell", scene["geometry"]["kind"])
     liquid = peer_liquid(code, scene)
     out = Path(out)
-    with open(start, "rb") as fh:          # the start named relative to OUT: no machine path in the key
-        key = inputs_key(scene.settings(out.resolve()), hashlib.sha256(fh.read()).hexdigest(), duration, code)
+    # the start named relative to OUT: no machine path in the key
+    key = inputs_key(scene.settings(out.resolve()), file_sha256(start), duration, code)
     done_path = out / "done.json"
     if done_path.exists():
         done = json.loads(done_path.read_text())

@@ -5,7 +5,6 @@ complete run was already there) or failed with the error.
 A run writes what ``wetdem run`` writes, through the same recorders and writers (wetdem.io), then
 study.nc (wetdem.study.dataset) and, last, done.json.
 """
-import hashlib
 import json
 import os
 import time
@@ -14,7 +13,7 @@ import traceback
 from ..analysis import study_bridge_volume
 from ..fields import FieldRecorder
 from ..errors import OutFolderError, SceneError
-from ..io.atomic import atomic_path, inputs_key, write_text
+from ..io.atomic import atomic_path, file_sha256, inputs_key, write_text
 from ..io.checkpoint import SkipFirst, load_checkpoint, load_recorders, save_checkpoint
 from ..io.fields_file import write_fields
 from ..io.series import SeriesRecorder
@@ -66,12 +65,6 @@ def _refuse_other_inputs(folder, name):
     if done.get("status") == "complete":
         raise OutFolderError(name, f"{folder} holds a complete run made with other inputs (done.json key "
                              f"{done.get('key')}); it is kept as it is: move the folder away to run it again")
-
-
-def file_sha256(path):
-    """SHA-256 of a file's bytes (hex): which filling a run started from."""
-    with open(path, "rb") as fh:
-        return hashlib.sha256(fh.read()).hexdigest()
 
 
 def _clear_done(folder):
