@@ -26,7 +26,7 @@ from .capillary_laws import MODEL_NONE, OVERLAP_NONE, capillary_force, effective
 from .liquid import (CAP_RATIO, CONTACT_COEFF, CONVENTION, FORCE_AT_FORMATION, GAMMA, MODEL, OVERLAP, RUPTURE,
                      SOULIE_EFFECTIVE, THETA, VISCOSITY, VISCOUS_GAP_RULE, VISCOUS_LEVER, VISCOUS_MIN_GAP,
                      VISCOUS_MIN_GAP_RATIO, follow_ruptures, row_of)
-from .state import NO_IMAGE, TOUCHING, image_position, periodic_arrays
+from .state import NO_IMAGE, image_position, periodic_arrays
 
 BridgeLaw = namedtuple("BridgeLaw", [
     "model",            # force law id (capillary_laws.MODEL_IDS)
@@ -197,7 +197,7 @@ def _formation_forces(P, F, nl, shift, rot, liquid, pairs, n_flagged):
     pos, vel, omega, radius, force, torque, bounds = P.pos, P.vel, P.omega, P.radius, F.force, F.torque, F.bounds
     for e in range(n_flagged):
         i, k = pairs[e, 0], pairs[e, 1]
-        if not nl.touch[k] & TOUCHING or nl.bridge[k] <= 0.0:
+        if nl.touch[k] == 0 or nl.bridge[k] <= 0.0:
             continue
         j = nl.j[k]
         code = nl.image[k]

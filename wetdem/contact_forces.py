@@ -22,7 +22,7 @@ from .contact.normal import linear_spring_dashpot
 from .contact.tangential import coulomb_cap
 from .geometry.walls import wall_distance, wall_surface_velocity
 from .liquid import VISCOSITY
-from .state import NO_IMAGE, TOUCHING
+from .state import NO_IMAGE
 
 
 @njit(cache=True, inline="always")
@@ -76,7 +76,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
             n0, n1, n2 = d0 / dist, d1 / dist, d2 / dist
             gap = dist - ri - rj
             if volume > 0.0:
-                fc = touching_bridge_force(ri, rj, gap, volume, law) if touch[k] & TOUCHING else \
+                fc = touching_bridge_force(ri, rj, gap, volume, law) if touch[k] else \
                     bridge_force(ri, rj, gap, volume, law)
                 capillary[k, 0] = -fc * n0
                 capillary[k, 1] = -fc * n1
@@ -88,7 +88,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
                     capillary[k, 0] += v0
                     capillary[k, 1] += v1
                     capillary[k, 2] += v2
-            if not touch[k] & TOUCHING:
+            if not touch[k]:
                 continue
             overlap = -gap
             ai, aj = ri - 0.5 * overlap, rj - 0.5 * overlap

@@ -28,7 +28,7 @@ from .liquid_rules import WALL_LIQUIDS
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
-from .state import BRIDGED, NO_IMAGE, TOUCHING, image_position, periodic_arrays
+from .state import NO_IMAGE, image_position, periodic_arrays
 
 # params layout (float64 array)
 DT, GX, GY, GZ, SKIN, REACH, CELL, TENSION, FRICTION, ROTATE, SORT_INTERVAL = range(11)
@@ -94,12 +94,9 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
             d2 = x2 - xj2
             dist2 = d0 * d0 + d1 * d1 + d2 * d2
             rsum = ri + radius[j]
-            was = 0                          # the pair's flags before this pass (wet scenes)
-            if bridge is not None:
-                was = touch[k]
             if dist2 >= rsum * rsum:
                 release_contact(k, touch, xi, friction)
-                if bridge is not None and was & BRIDGED and event[k] != BREAK:
+                if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
                     deferred += 1            # a stretched bridge
                 continue
             rj = radius[j]
@@ -118,7 +115,8 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                 dt)
             F0, F1, F2 = fn * n0, fn * n1, fn * n2
             if bridge is not None:
-                if was & BRIDGED:
+                volume = bridge[k]
+                if volume > 0.0:
                     if contact > 0.0:        # C R (as touching_bridge_force)
                         fc = contact * effective_radius(ri, rj, convention)
                         F0 -= fc * n0
@@ -126,10 +124,10 @@ def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image,
                         F2 -= fc * n2
                     elif general:
                         deferred += 1
-                elif was == 0:
+                elif not touch[k]:
                     event[k] = FORM
                     deferred += 1
-            touch[k] = was | TOUCHING
+            touch[k] = 1
             if friction:
                 xi[k, 0], xi[k, 1], xi[k, 2] = sx, sy, sz
                 F0 += t0
@@ -190,7 +188,7 @@ def bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, ro
     if event[k] == FORM:
         return LISTED, 0.0, 0.0, 0.0, 0.0
     volume = bridge[k]
-    if volume <= 0.0 or event[k] == BREAK or (touch[k] & TOUCHING and not general):
+    if volume <= 0.0 or event[k] == BREAK or (touch[k] and not general):
         return IDLE, 0.0, 0.0, 0.0, 0.0
     j = partner[k]
     rj = radius[j]
@@ -200,7 +198,7 @@ def bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, ro
     d2 = x2 - xj2
     dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     gap = dist - (ri + rj)
-    if not touch[k] & TOUCHING and gap >= rupture_gap(ri, rj, volume, law):
+    if not touch[k] and gap >= rupture_gap(ri, rj, volume, law):
         event[k] = BREAK
         return LISTED, 0.0, 0.0, 0.0, 0.0
     return PULLED, bridge_force(ri, rj, gap, volume, law) / dist, d0, d1, d2

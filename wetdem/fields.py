@@ -40,7 +40,7 @@ from .errors import SceneError
 from .io.fields_file import write_fields
 from .contact_forces import pair_forces, wall_forces
 from .engine import FRICTION, TENSION
-from .state import NO_IMAGE, TOUCHING, image_position, periodic_arrays
+from .state import NO_IMAGE, image_position, periodic_arrays
 
 CART, CYL = 0, 1
 CENTRE, GAUSSIAN, LUCY = 0, 1, 2
@@ -354,7 +354,7 @@ def accumulate(pos, vel, radius, inv_mass, film, wall_bridge, start, partner, im
             if shift is not None and image[k] != NO_IMAGE:
                 cr, sr = rotation[image[k], 0], rotation[image[k], 1]
                 m0, m1 = cr * n0 + sr * n1, cr * n1 - sr * n0
-            if touch[k] & TOUCHING:
+            if touch[k]:
                 zc[i] += 1
                 zc[j] += 1
                 _add_dyad(fab, i, 0, n0, n1, n2)

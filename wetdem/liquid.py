@@ -43,7 +43,6 @@ from . import capillary_laws
 from .dialects import VISCOUS_GAP_RULES, VISCOUS_LEVERS, resolved_switches
 from .errors import SceneError
 from .liquid_rules import EVENT_ORDERS, FORMATION_ORDERS, FORMATION_RULES, RUPTURE_RULES, WALL_LIQUIDS
-from .state import TOUCHING, mark_bridge
 
 Liquid = namedtuple("Liquid", [
     "film",          # (N,) m^3, film volume on each particle (stored order)
@@ -352,7 +351,6 @@ def _follow_liquid(p, nl, film, radius, lpar, slots_k, slots_room):
         change = new - share[k, side]
         share[k, side] = new
         bridge[k] += change
-        mark_bridge(nl.touch, k, bridge[k])
         film[p] -= change
     if film[p] < 0.0:            # round-off of shares scaled to sum to L_p (a few ulp of it)
         film[p] = 0.0
@@ -493,7 +491,6 @@ def _formations(radius, nl, liquid, pairs, n_flagged):
             v = lpar[FIXED_VOLUME]
             liquid.tally[0] += 1
             bridge[k] = v
-            mark_bridge(nl.touch, k, v)
             share[k, 0] = 0.5 * v
             share[k, 1] = 0.5 * v
             continue
@@ -511,7 +508,6 @@ def _formations(radius, nl, liquid, pairs, n_flagged):
             continue
         liquid.tally[0] += 1
         bridge[k] = oi + oj
-        mark_bridge(nl.touch, k, bridge[k])
         share[k, 0] = oi
         share[k, 1] = oj
         film[i] -= oi
@@ -543,7 +539,6 @@ def _ruptures(radius, nl, liquid, pairs, n_flagged):
         j = partner[k]
         v = bridge[k]
         bridge[k] = 0.0
-        mark_bridge(nl.touch, k, 0.0)
         event[k] = 0
         liquid.tally[1] += 1
         si, sj = share[k, 0], share[k, 1]
@@ -593,7 +588,7 @@ def apply_events(radius, nl, liquid, pairs, n_flagged, walls):
     if lint[RUPTURE_RULE] == RUPTURE_RULE_IDS_FILL_DEFICITS and not fixed:
         for e in range(n_flagged):       # a ruptured pair no longer touches (a rupture needs a gap)
             i, k = pairs[e, 0], pairs[e, 1]
-            if not nl.touch[k] & TOUCHING:
+            if nl.touch[k] == 0:
                 _fill_deficits(i, nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
                 _fill_deficits(nl.j[k], nl, film, radius, lpar, liquid.slots_k, liquid.slots_room)
     if walls:
@@ -609,7 +604,7 @@ def follow_ruptures(radius, nl, liquid, pairs, n_flagged):
         return
     for e in range(n_flagged):
         i, k = pairs[e, 0], pairs[e, 1]
-        if not nl.touch[k] & TOUCHING:
+        if nl.touch[k] == 0:
             _follow_liquid(i, nl, liquid.film, radius, liquid.lpar, liquid.slots_k, liquid.slots_room)
             _follow_liquid(nl.j[k], nl, liquid.film, radius, liquid.lpar, liquid.slots_k, liquid.slots_room)
 
@@ -689,8 +684,6 @@ def evaporate(NL, liquid, dt):
         v = bridge[k]
         if v > 0.0:
             bridge[k] = v * keep
-            if bridge[k] <= 0.0:         # underflow
-                mark_bridge(NL.touch, k, 0.0)
             lost += v - bridge[k]
             share[k, 0] *= keep
             share[k, 1] *= keep

@@ -19,7 +19,7 @@ from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid
 from .guard import finite_or_raise
 from .scene import Scene, check_duration, load_scene, wall_liquids
 from .species import pair_tables, shortest_contact_time
-from .state import TOUCHING, Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
+from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
 from .threads import choose_threads
 
 
@@ -400,7 +400,7 @@ class Simulation:
         from .bridge_law import close_events
         from .liquid import FORM, event_pass
         n_pairs = self.NL.start[-1]
-        touching = (self.NL.touch[:n_pairs] & TOUCHING) != 0
+        touching = self.NL.touch[:n_pairs] == 1
         self.NL.event[:n_pairs][touching] = FORM
         pairs, n_flagged = event_pass(self.P.radius, self.NL, self.liquid, True)
         close_events(self.P, self.F, self.NL, self.periodic, self.liquid, pairs, n_flagged)
@@ -583,7 +583,7 @@ class Simulation:
     def n_contacts(self):
         """Touching particle-particle pairs (particle-wall contacts not included)."""
         n_pairs = self.NL.start[-1]
-        return int(np.count_nonzero(self.NL.touch[:n_pairs] & TOUCHING))
+        return int(self.NL.touch[:n_pairs].sum())
 
     def n_wall_contacts(self):
         return 0 if self.walls is None else int(self.walls.touch.sum())
@@ -616,7 +616,7 @@ class Simulation:
     def contact_pairs(self):
         """(M, 2) user indices of the touching pairs and their tangential springs (M, 3) [m]."""
         n_pairs = self.NL.start[-1]
-        touch = (self.NL.touch[:n_pairs] & TOUCHING) != 0
+        touch = self.NL.touch[:n_pairs] == 1
         pairs = self._pair_rows(touch)
         xi = self.NL.xi[:n_pairs][touch] if self.friction else np.zeros((len(pairs), 3))
         return pairs, xi
@@ -626,13 +626,15 @@ class Simulation:
         (M, 3) [m] in the first particle's frame, bridge volumes (M,) [m³] and the two shares (M, 2) [m³]
         (and with ``with_images`` the image code of the second particle as seen from the first)."""
         n_pairs = self.NL.start[-1]
-        keep = self.NL.touch[:n_pairs] != 0          # touching or bridged
+        keep = self.NL.touch[:n_pairs] == 1
+        if self.wet:
+            keep |= self.NL.bridge[:n_pairs] > 0.0
         pairs = self._pair_rows(keep)
         m = len(pairs)
         xi = self.NL.xi[:n_pairs][keep] if self.friction else np.zeros((m, 3))
         bridge = self.NL.bridge[:n_pairs][keep] if self.wet else np.zeros(m)
         share = self.NL.share[:n_pairs][keep] if self.wet else np.zeros((m, 2))
-        touch = self.NL.touch[:n_pairs][keep] & TOUCHING
+        touch = self.NL.touch[:n_pairs][keep].copy()
         if with_images:
             return pairs, touch, xi, bridge, share, self.NL.image[:n_pairs][keep].copy()
         return pairs, touch, xi, bridge, share

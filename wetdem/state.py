@@ -34,8 +34,7 @@ NeighborList = namedtuple("NeighborList", [
     "start",          # (N + 1,) int64, CSR offsets into the pair arrays (half list, i < j)
     "j",              # (cap,) int32, partner of each pair
     "image",          # (cap,) int8, periodic image code of j as seen from i (13 = no shift)
-    "touch",          # (cap,) uint8, pair flags: TOUCHING while in mechanical contact, BRIDGED while it holds
-                      #   a bridge (bridge > 0)
+    "touch",          # (cap,) uint8, 1 while the pair is in mechanical contact
     "xi",             # (cap, 3) m, tangential spring (contact history); (0, 3) without friction
     "bridge",         # (cap,) m^3, capillary bridge volume (0: no bridge); (0,) in a dry scene
     "share",          # (cap, 2) m^3, what i and j gave to the bridge (own-share rupture); (0, 2) dry
@@ -88,22 +87,6 @@ PairTables = namedtuple("PairTables", [
 ])
 
 NO_IMAGE = 13
-
-#: the pair flags of NeighborList.touch: in contact; holding a bridge (bridge > 0), kept with the volume so
-#: that the pair loop reads one byte per pair for both
-TOUCHING = 1
-BRIDGED = 2
-
-
-@njit(cache=True, inline="always")
-def mark_bridge(touch, k, volume):
-    """Pair k's BRIDGED flag set from its bridge volume [m³] (> 0: bridged), its TOUCHING flag kept."""
-    if volume > 0.0:
-        touch[k] = touch[k] | BRIDGED
-    else:
-        touch[k] = touch[k] & TOUCHING
-
-
 # angular-periodic sector: j's image is j rotated by −α (ROTATE_BACK) or +α (ROTATE_ON) about the z axis
 ROTATE_BACK = 12
 ROTATE_ON = 14

@@ -4,7 +4,6 @@ import math
 
 from numba import njit
 
-from ..state import BRIDGED, TOUCHING
 from .normal import linear_spring_dashpot
 from .tangential import coulomb_spring
 
@@ -47,11 +46,9 @@ def sphere_contact(d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2
 
 @njit(cache=True, inline="always")
 def release_contact(k, touch, xi, friction):
-    """Pair k no longer touches: its TOUCHING flag (wetdem.state; its BRIDGED flag kept) and (with ``friction``)
-    its tangential spring xi[k] back to 0."""
-    flags = touch[k]
-    if flags & TOUCHING:
-        touch[k] = flags & BRIDGED
+    """Pair k no longer touches: its contact flag and (with ``friction``) its tangential spring xi[k] back to 0."""
+    if touch[k]:
+        touch[k] = 0
         if friction:
             xi[k, 0] = 0.0
             xi[k, 1] = 0.0

@@ -20,7 +20,7 @@ from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..geometry.walls import move_walls, near_mask, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
                          wrap_into_sector)
-from ..state import TOUCHING, image_position
+from ..state import image_position
 
 # threads per block, a power of two (the shared arrays of the reductions and the scan have this length); the
 # simulator runs each thread as a Python thread, so it gets small blocks
@@ -310,7 +310,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
                         F2 -= fc * n2
                 elif not touch[k]:
                     event[k] = FORM
-            touch[k] = touch[k] | TOUCHING
+            touch[k] = 1
             if friction:
                 xi[k, 0], xi[k, 1], xi[k, 2] = sx, sy, sz
                 F0 += t0

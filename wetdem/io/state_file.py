@@ -9,7 +9,7 @@ static friction.
 import numpy as np
 
 from ..errors import SceneError
-from ..state import BRIDGED, NO_IMAGE, TOUCHING, inverse_image
+from ..state import NO_IMAGE, inverse_image
 from .atomic import atomic_path, write_failure
 
 # the arrays of a saved state: shape (n: particles, m: pairs, None: any length), dtype kinds, required
@@ -187,12 +187,11 @@ def restore_history(sim, state):
     sim.NL.start[1:] = np.cumsum(counts)
     sim.NL.j[:m] = pairs[:, 1]
     sim.NL.image[:m] = image
-    sim.NL.touch[:m] = touch & TOUCHING
+    sim.NL.touch[:m] = touch
     if sim.friction:
         sim.NL.xi[:m] = xi
     if sim.wet:
         sim.NL.bridge[:m] = bridge
-        sim.NL.touch[:m] |= np.where(bridge > 0.0, BRIDGED, 0).astype(np.uint8)
         sim.NL.share[:m] = share
         if str(state.get("liquid_mode", "none")) == "migration" and sim.migrating:
             sim.liquid.film[:] = state["film_volumes"]   # a wet start keeps its films; a dry one takes the scene's

@@ -20,9 +20,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..errors import SceneError
-from ..state import NO_IMAGE, TOUCHING
 from .atomic import TMP_PREFIX, atomic_path
 
+NO_IMAGE = 13
 INSTALL = 'pip install -e ".[vtk]" (or pip install vtk)'
 FIRST_VTK_ERROR = 20000            # vtkErrorCode: codes below are the system's errno
 
@@ -44,9 +44,9 @@ def particle_arrays(sim):
     n_pairs = int(NL.start[-1])
     i = np.repeat(np.arange(n), np.diff(NL.start))
     j = NL.j[:n_pairs].astype(np.int64)
-    touch = NL.touch[:n_pairs] & TOUCHING
+    touch = NL.touch[:n_pairs].astype(np.uint8)
     bridge = NL.bridge[:n_pairs] if sim.wet else np.zeros(n_pairs)
-    keep = (NL.touch[:n_pairs] != 0) & (NL.image[:n_pairs] == NO_IMAGE)      # touching or bridged
+    keep = ((touch == 1) | (bridge > 0.0)) & (NL.image[:n_pairs] == NO_IMAGE)
     pairs = np.stack([P.ids[i[keep]], P.ids[j[keep]]], axis=1)
     film = sim.liquid.film if sim.liquid is not None else np.zeros(n)
     point = dict(id=P.ids[order].astype(np.int64), radius=P.radius[order], velocity=P.vel[order],
