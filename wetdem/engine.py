@@ -16,15 +16,14 @@ import numpy as np
 
 from numba import njit, prange
 
-from .bridge_law import (DRY, bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
+from .bridge_law import (bridge_force, bridge_law, close_events, rupture_gap, touching_bridge_force,
                          touching_needs_law, viscous_force, viscous_law, viscous_wall_force)
 from .contact.normal import linear_spring_dashpot
-from .contact.pair import release_contact, sphere_contact
 from .contact.tangential import coulomb_spring
 from .geometry.walls import carry_with_wall, mark_near_walls, move_walls, wall_distance, wall_surface_velocity
-from .capillary_laws import effective_radius
 from .liquid import BREAK, EVAPORATION, FORM, VISCOSITY, evaporate, event_pass, flag_event, liquid_arrays
 from .liquid_rules import WALL_LIQUIDS
+from .pair_loop import pair_range, turn_xy
 from .neighbors import (bin_particles, build_pairs, build_reverse_index, carry_history, copy_list, drop_unbridged,
                         layout_grid,
                         permute_rows, turn_history, wrap_periodic, wrap_sector)
@@ -43,118 +42,6 @@ GROW_PAIRS = 1
 LOST_CONTACT = 2
 
 
-@njit(cache=True, error_model="numpy")
-def _pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, touch, xi, T, f, tq, dt,
-                tension, friction, shift, rot, bridge, event, pending, lpar, lint):
-    """Contact forces of particles i0 ≤ i < i1 with their half-list partners j > i (written to i and j).
-    A periodic image of j is x_j' = R x_j + t (R about the z axis; a translation t in a box, a rotation
-    by ±α across a sector seam): the pair is evaluated with j's position, velocity and spin in that
-    image, and j receives the reaction turned back, −Rᵀ F. In a wet scene, touching bridges with a
-    constant C are done here too; the particles whose pairs hold other bridge work (``_bridges_of``)
-    are listed in pending[i0:] (returns how many).
-
-    The particle loop is written out here and holds no tuple of arrays and no call. numba reference-
-    counts every array taken out of a tuple and every array passed into an inlined per-particle
-    function, each count an atomic operation per particle, and whether LLVM prunes them depends on
-    unrelated code. A call, even one rarely made, keeps its ~70 array fields live through the loop, so
-    the rare bridge work is left to ``_bridges_of``. The contact laws get the spring ξ as scalars and
-    return it (the loop stores xi[k]); the indices are unsigned, so numba adds no negative-index wrap
-    to an array access, and the numpy error model adds no zero-division branch to a division."""
-    kn_t, kt_t, gn_t, gt_t, mu_t = T.kn, T.kt, T.gn, T.gt, T.mu
-    law = DRY
-    if lpar is not None:
-        law = bridge_law(lpar, lint)
-    contact, convention = law.contact, law.convention
-    general = touching_needs_law(law)
-    listed = 0
-    for i in range(np.uint64(i0), np.uint64(i1)):
-        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
-        ri = radius[i]
-        vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
-        wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
-        si = np.uint32(species[i])
-        deferred = 0        # pairs with bridge work for _bridges_of
-        for k in range(np.uint64(start[i]), np.uint64(start[i + np.uint64(1)])):
-            j = np.uint32(partner[k])
-            xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
-            turned = False
-            cr, sr = 1.0, 0.0
-            if shift is not None:
-                code = np.uint32(image[k])
-                if code != NO_IMAGE:
-                    cr, sr = rot[code, 0], rot[code, 1]
-                    turned = sr != 0.0
-                    if turned:
-                        xj0, xj1 = turn_xy(cr, sr, xj0, xj1)
-                    xj0 += shift[code, 0]
-                    xj1 += shift[code, 1]
-                    xj2 += shift[code, 2]
-            d0 = x0 - xj0
-            d1 = x1 - xj1
-            d2 = x2 - xj2
-            dist2 = d0 * d0 + d1 * d1 + d2 * d2
-            rsum = ri + radius[j]
-            if dist2 >= rsum * rsum:
-                release_contact(k, touch, xi, friction)
-                if bridge is not None and bridge[k] > 0.0 and event[k] != BREAK:
-                    deferred += 1            # a stretched bridge
-                continue
-            rj = radius[j]
-            vj0, vj1, vj2 = vel[j, 0], vel[j, 1], vel[j, 2]
-            wj0, wj1, wj2 = omega[j, 0], omega[j, 1], omega[j, 2]
-            if turned:
-                vj0, vj1 = turn_xy(cr, sr, vj0, vj1)
-                wj0, wj1 = turn_xy(cr, sr, wj0, wj1)
-            sj = np.uint32(species[j])
-            sx, sy, sz = 0.0, 0.0, 0.0
-            if friction:
-                sx, sy, sz = xi[k, 0], xi[k, 1], xi[k, 2]
-            n0, n1, n2, fn, t0, t1, t2, m0, m1, m2, ai, aj, sx, sy, sz = sphere_contact(
-                d0, d1, d2, dist2, rsum, ri, rj, vi0, vi1, vi2, wi0, wi1, wi2, vj0, vj1, vj2, wj0, wj1, wj2,
-                kn_t[si, sj], gn_t[si, sj], kt_t[si, sj], gt_t[si, sj], mu_t[si, sj], tension, friction, sx, sy, sz,
-                dt)
-            F0, F1, F2 = fn * n0, fn * n1, fn * n2
-            if bridge is not None:
-                volume = bridge[k]
-                if volume > 0.0:
-                    if contact > 0.0:        # C R (as touching_bridge_force)
-                        fc = contact * effective_radius(ri, rj, convention)
-                        F0 -= fc * n0
-                        F1 -= fc * n1
-                        F2 -= fc * n2
-                    elif general:
-                        deferred += 1
-                elif not touch[k]:
-                    event[k] = FORM
-                    deferred += 1
-            touch[k] = 1
-            if friction:
-                xi[k, 0], xi[k, 1], xi[k, 2] = sx, sy, sz
-                F0 += t0
-                F1 += t1
-                F2 += t2
-                tq[i, 0] -= ai * m0
-                tq[i, 1] -= ai * m1
-                tq[i, 2] -= ai * m2
-                if turned:
-                    m0, m1 = turn_xy(cr, -sr, m0, m1)
-                tq[j, 0] -= aj * m0
-                tq[j, 1] -= aj * m1
-                tq[j, 2] -= aj * m2
-            f[i, 0] += F0
-            f[i, 1] += F1
-            f[i, 2] += F2
-            if turned:
-                F0, F1 = turn_xy(cr, -sr, F0, F1)
-            f[j, 0] -= F0
-            f[j, 1] -= F1
-            f[j, 2] -= F2
-        if pending is not None and deferred > 0:
-            pending[i0 + listed] = i
-            listed += 1
-    return listed
-
-
 @njit(cache=True)
 def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
                   found, chunk, lpar, lint):
@@ -166,12 +53,6 @@ def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch
         events += _bridges_of(pending[p], pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
                               found, chunk, events, law)
     return events
-
-
-@njit(cache=True, inline="always")
-def turn_xy(c, s, x, y):
-    """(x, y) rotated about the z axis by the angle with cosine c and sine s."""
-    return c * x - s * y, s * x + c * y
 
 
 # what bridge_pair found
@@ -328,14 +209,14 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
     chunk c counted in liquid.counts[c] and its flagged pairs listed in liquid.found[c]. The optional parts
     (``walls``, ``periodic``, ``liquid``) are None when the scene has none: numba compiles a specialisation
     without their code (the tests on them are resolved at compile time), and the loops below get their
-    arrays one by one, never as a tuple (see _pair_range)."""
+    arrays one by one, never as a tuple (see pair_loop.pair_range)."""
     shift, rot = periodic_arrays(periodic)
     bridge, event, found, pending, lpar, lint, counts, wall_bridge, wall_event, wall_liquid = liquid_arrays(NL, liquid)
     dt = params[DT]
     tension = params[TENSION] != 0.0
     friction = params[FRICTION] != 0.0
     rotate = params[ROTATE] != 0.0          # friction, or a viscous bridge force (its torque)
-    force, torque, bounds, rows = F.force, F.torque, F.bounds, F.rows
+    force, torque, bounds, rows, block, block_pairs = F.force, F.torque, F.bounds, F.rows, F.block, F.block_pairs
     pos, vel, omega, radius, species = P.pos, P.vel, P.omega, P.radius, P.species
     start, partner, image, touch, xi = NL.start, NL.j, NL.image, NL.touch, NL.xi
     n_chunks = bounds.shape[0] - 1
@@ -345,9 +226,9 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
         _zero_rows(f, rows[c, 0], rows[c, 1])
         if rotate:
             _zero_rows(tq, rows[c, 0], rows[c, 1])
-        listed = _pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
-                             touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, pending, lpar,
-                             lint)
+        listed = pair_range(bounds[c], bounds[c + 1], pos, vel, omega, radius, species, start, partner, image,
+                            touch, xi, T, f, tq, dt, tension, friction, shift, rot, bridge, event, pending, lpar,
+                            lint, block[c], block_pairs[c])
         pair_events = 0
         if liquid is not None and listed > 0:
             pair_events = _bridge_range(bounds[c], listed, pending, pos, radius, start, partner, image, touch, f,
@@ -513,7 +394,7 @@ def kick(P, F, params, halves, drift, max_disp2, walls):
     # plain local arrays: numba's parfor drops writes made through a tuple attribute
     pos, vel, omega, start = P.pos, P.vel, P.omega, P.pos_at_build
     inv_mass, inv_inertia, carrier = P.inv_mass, P.inv_inertia, P.carrier
-    force, torque, bounds, rows = F.force, F.torque, F.bounds, F.rows
+    force, torque, bounds, rows, block, block_pairs = F.force, F.torque, F.bounds, F.rows, F.block, F.block_pairs
     n_chunks = bounds.shape[0] - 1
     for c in prange(n_chunks):
         largest = 0.0

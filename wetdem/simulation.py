@@ -19,6 +19,7 @@ from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid
 from .guard import finite_or_raise
 from .scene import Scene, check_duration, load_scene, wall_liquids
 from .species import pair_tables, shortest_contact_time
+from .pair_loop import block_arrays
 from .state import Forces, Particles, box_periodic, empty_neighbor_list, sector_periodic
 from .threads import choose_threads
 
@@ -275,7 +276,7 @@ class Simulation:
         self.counters = np.zeros(engine.N_COUNTERS, np.int64)
         chunks = self.threads
         self.F = Forces(np.zeros((chunks, n, 3)), np.zeros((chunks, n, 3)), np.zeros(chunks + 1, np.int64),
-                        np.zeros((chunks, 2), np.int64))
+                        np.zeros((chunks, 2), np.int64), *block_arrays(chunks))
         self.F.bounds[-1] = n
         self.F.rows[:, 1] = n
         self.max_disp2 = np.zeros(chunks)

@@ -28,6 +28,8 @@ Forces = namedtuple("Forces", [
     "bounds",         # (C + 1,) int64, particle index range of each chunk
     "rows",           # (C, 2) int64, rows [first, last + 1) that chunk c writes (its particles and their
                       #   partners); every row of force[c], torque[c] outside them stays 0
+    "block",          # (C, R·S) float64, each chunk's block of touching pairs (wetdem.pair_loop), scratch
+    "block_pairs",    # (C, 4, B) uint32, the block's pair, particle, partner and image code, scratch
 ])
 
 NeighborList = namedtuple("NeighborList", [

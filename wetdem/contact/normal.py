@@ -12,6 +12,4 @@ def linear_spring_dashpot(overlap, normal_velocity, kn, gn, tension):
     clipped at zero (YADE's convention), otherwise the dashpot may pull at the end of a collision.
     """
     f = kn * overlap - gn * normal_velocity
-    if not tension and f < 0.0:
-        f = 0.0
-    return f
+    return 0.0 if not tension and f < 0.0 else f

@@ -6,12 +6,12 @@ from numba import njit
 
 @njit(cache=True, inline="always")
 def coulomb_cap(fx, fy, fz, limit):
-    """The force (fx, fy, fz) [N] cut to the magnitude ``limit`` = μ|f_n| when longer, and whether it was."""
+    """The force (fx, fy, fz) [N] cut to the magnitude ``limit`` = μ|f_n| when longer, and whether it was.
+    Without a branch (selects, no division by zero), so that a loop over pairs vectorises."""
     f2 = fx * fx + fy * fy + fz * fz
-    if f2 > limit * limit:
-        scale = limit / math.sqrt(f2)
-        return fx * scale, fy * scale, fz * scale, True
-    return fx, fy, fz, False
+    slipped = f2 > limit * limit
+    scale = limit / math.sqrt(f2 if slipped else 1.0)
+    return (fx * scale if slipped else fx), (fy * scale if slipped else fy), (fz * scale if slipped else fz), slipped
 
 
 @njit(cache=True, inline="always")
@@ -24,26 +24,28 @@ def coulomb_spring(nx, ny, nz, vtx, vty, vtz, sx, sy, sz, dt, kt, gt, mu, fn_abs
     when it is, ξ is reset to the value that gives exactly that force: ξ = −(f_t + γ_t v_t)/k_t.
     Returns the force on particle i (contact normal n̂ points from j to i, v_t is v_i − v_j there) and the
     new ξ. Scalars in and out: a caller in a hot loop loads and stores ξ itself (an array passed into an
-    inlined function costs a reference count per call where numba does not prune it).
+    inlined function costs a reference count per call where numba does not prune it). Written with selects
+    instead of branches (the same arithmetic on the path taken), so that the pair loop's block vectorises.
     """
     old2 = sx * sx + sy * sy + sz * sz
-    if old2 > 0.0:
-        sn = sx * nx + sy * ny + sz * nz
-        sx -= sn * nx
-        sy -= sn * ny
-        sz -= sn * nz
-        new2 = sx * sx + sy * sy + sz * sz
-        if new2 > 0.0:
-            scale = math.sqrt(old2 / new2)
-            sx *= scale
-            sy *= scale
-            sz *= scale
+    sn = sx * nx + sy * ny + sz * nz
+    px = sx - sn * nx
+    py = sy - sn * ny
+    pz = sz - sn * nz
+    new2 = px * px + py * py + pz * pz
+    turn = old2 > 0.0
+    rescale = turn & (new2 > 0.0)
+    scale = math.sqrt(old2 / (new2 if rescale else 1.0))
+    sx = (px * scale if rescale else px) if turn else sx
+    sy = (py * scale if rescale else py) if turn else sy
+    sz = (pz * scale if rescale else pz) if turn else sz
     sx += vtx * dt
     sy += vty * dt
     sz += vtz * dt
     fx, fy, fz, slipped = coulomb_cap(-kt * sx - gt * vtx, -kt * sy - gt * vty, -kt * sz - gt * vtz, mu * fn_abs)
-    if slipped and kt > 0.0:
-        sx = -(fx + gt * vtx) / kt
-        sy = -(fy + gt * vty) / kt
-        sz = -(fz + gt * vtz) / kt
+    reset = slipped & (kt > 0.0)
+    kr = kt if reset else 1.0
+    sx = -(fx + gt * vtx) / kr if reset else sx
+    sy = -(fy + gt * vty) / kr if reset else sy
+    sz = -(fz + gt * vtz) / kr if reset else sz
     return fx, fy, fz, sx, sy, sz

@@ -57,9 +57,10 @@ class DeviceEngine:
         self.liquid = _to_device(sim.liquid) if self.wet else None
         self.viscous = self.wet and sim.liquid.lpar[VISCOSITY] > 0.0
         self.evaporating = self.wet and sim.liquid.lpar[EVAPORATION] > 0.0
-        # one force buffer, as wetdem.state.Forces with a single chunk (for close_events), and its (N, 3) views
+        # one force buffer, as wetdem.state.Forces with a single chunk (for close_events; no pair block: the
+        # CUDA pair kernel takes a thread per particle), and its (N, 3) views
         self.F = _to_device(Forces(np.zeros((1, n, 3)), np.zeros((1, n, 3)), np.array([0, n], np.int64),
-                                   np.array([[0, n]], np.int64)))
+                                   np.array([[0, n]], np.int64), np.zeros((1, 0)), np.zeros((1, 4, 0), np.uint32)))
         self.force = self.F.force.reshape(n, 3)
         self.torque = self.F.torque.reshape(n, 3)
         self.wall_events = cuda.device_array(1, np.int64)
