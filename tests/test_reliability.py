@@ -84,6 +84,23 @@ def test_restart_gives_identical_bits(case, tmp_path):
     assert a.liquid_balance() == b.liquid_balance()
 
 
+def test_checkpoint_holds_no_scratch_and_resumes_without_it(tmp_path):
+    """The pair loop's blocks are scratch of one force pass: a checkpoint leaves them out, and one written
+    without them (by a version before them) resumes to the same bits."""
+    scene = wetdem.load_scene(small_scene())
+    a = wetdem.Simulation(scene)
+    a.advance(300)
+    path = str(tmp_path / "ck.npz")
+    save_checkpoint(path, a)
+    with np.load(path) as ck:
+        assert not any(key.startswith(("raw.F.block",)) for key in ck.files)
+        assert "raw.F.force" in ck.files
+    b = wetdem.Simulation(scene, restart=path)
+    a.advance(200)
+    b.advance(200)
+    assert_same_bits(engine_arrays(a), engine_arrays(b))
+
+
 def test_checkpoint_is_also_a_start_state(tmp_path):
     """A checkpoint keeps the saved-state keys, so particles.start accepts it."""
     scene = wetdem.load_scene(small_scene())

@@ -34,10 +34,10 @@ from .state_file import state_arrays, validate_state, write_npz
 FORMAT = "wetdem-checkpoint"
 VERSION = 3                 # the field recorder holds the stress and fabric channels and its time windows
 
-# derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists); or carried by
-# the state arrays (evaporated: restored below, absent when nothing evaporated)
+# derived from the scene, rebuilt by Simulation; or scratch of one step (the event lists, the pair loop's
+# blocks); or carried by the state arrays (evaporated: restored below, absent when nothing evaporated)
 _SKIP = {"liquid": ("lpar", "lint", "counts", "found", "pending", "wall_liquid", "wall_offer",
-                     "evaporated"), "F": ("rows",)}
+                     "evaporated"), "F": ("rows", "block", "block_pairs")}
 
 
 def _groups(sim):
