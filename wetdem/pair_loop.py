@@ -72,7 +72,7 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
     for i in range(np.uint64(i0), np.uint64(i1)):
         k0, k1 = np.uint64(start[i]), np.uint64(start[i + np.uint64(1)])
         if nt + (k1 - k0) > np.uint64(BLOCK):
-            _flush(nt, b, bp, pos, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t,
+            _flush(nt, b, bp, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t,
                    gn_t, kt_t, gt_t, mu_t)
             nt = np.uint64(0)
         x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -137,13 +137,13 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
         if pending is not None and deferred > 0:
             pending[i0 + listed] = i
             listed += 1
-    _flush(nt, b, bp, pos, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t, gn_t,
+    _flush(nt, b, bp, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t, gn_t,
            kt_t, gt_t, mu_t)
     return listed
 
 
 @njit(cache=True, inline="always")
-def _flush(nt, b, bp, pos, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t, gn_t,
+def _flush(nt, b, bp, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t, gn_t,
            kt_t, gt_t, mu_t):
     """The forces of the block's nt touching pairs, added to the particles."""
     _block_forces(nt, b, dt, tension, friction, bridge is not None, contact, convention, kn_t.shape[0] == 1,

@@ -14,9 +14,10 @@ from numba import config, cuda, float64, int64, njit
 from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law, viscous_law
 from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import (LISTED, PULLED, add_pair_load, bridge_pair, kick_particle, turn_xy, viscous_pair,
-                      viscous_wall_range, wall_range)
+from ..engine import (LISTED, PULLED, add_pair_load, bridge_pair, kick_particle, viscous_pair, viscous_wall_range,
+                      wall_range)
 from ..liquid import BREAK, FORM, apply_events, evaporate
+from ..pair_loop import turn_xy
 from ..geometry.walls import move_walls, near_mask, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
                          wrap_into_sector)
