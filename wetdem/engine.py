@@ -55,34 +55,34 @@ def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch
     return events
 
 
-# what bridge_pair found
-IDLE, LISTED, PULLED = 0, 1, 2
+# what a pair's bridge needs of the bridge pass (bridge_work)
+IDLE, LISTED, EVALUATE = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
-def bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot, bridge, event, law, general):
-    """The bridge work of pair k of particle i (centre x, radius r_i) that the pair loop leaves: LISTED for
-    a formation the pair loop marked or a stretched bridge whose gap s reached s_c(V) (then event[k] =
-    BREAK); PULLED for a stretched bridge, or a touching one whose law has no constant C (``general``), with
-    its attraction F(s)/|d| and d = x_i − x_j' (the force on i is −F(s) d/|d|); else IDLE. Returns
-    (what, F(s)/|d|, d)."""
-    if event[k] == FORM:
-        return LISTED, 0.0, 0.0, 0.0, 0.0
-    volume = bridge[k]
-    if volume <= 0.0 or event[k] == BREAK or (touch[k] and not general):
-        return IDLE, 0.0, 0.0, 0.0, 0.0
-    j = partner[k]
-    rj = radius[j]
-    xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
-    d0 = x0 - xj0
-    d1 = x1 - xj1
-    d2 = x2 - xj2
+def bridge_work(ev, volume, touching, general):
+    """What the bridge pass does with a pair whose event flag is ``ev``, bridge volume ``volume`` [m³] and
+    contact flag ``touching``: LISTED for a formation the pair loop marked (FORM), EVALUATE for a standing
+    bridge (V > 0, no rupture flagged) that is stretched, or touching under a law without a constant C
+    (``general``, see touching_bridge_force), else IDLE. Scalars only: a helper that takes arrays costs
+    numba reference counts in the loop that calls it."""
+    if ev == FORM:
+        return LISTED
+    if volume > 0.0 and ev != BREAK and not (touching and not general):
+        return EVALUATE
+    return IDLE
+
+
+@njit(cache=True, inline="always")
+def stretched_bridge(ri, rj, d0, d1, d2, volume, touching, law):
+    """A bridge to evaluate (``bridge_work``) with d = x_i − x_j' [m]: at gap s = |d| − (r_i + r_j), a stretched
+    bridge whose s reached s_c(V) ruptures; else its attraction is F(s) (the force on i is −F(s) d/|d|).
+    Returns (ruptures, F(s)/|d|)."""
     dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     gap = dist - (ri + rj)
-    if not touch[k] and gap >= rupture_gap(ri, rj, volume, law):
-        event[k] = BREAK
-        return LISTED, 0.0, 0.0, 0.0, 0.0
-    return PULLED, bridge_force(ri, rj, gap, volume, law) / dist, d0, d1, d2
+    if not touching and gap >= rupture_gap(ri, rj, volume, law):
+        return True, 0.0
+    return False, bridge_force(ri, rj, gap, volume, law) / dist
 
 
 @njit(cache=True)
@@ -98,22 +98,30 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
     general = touching_needs_law(law)
     events = 0
     for k in range(start[i], start[i + 1]):
-        work, fc, d0, d1, d2 = bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot, bridge,
-                                           event, law, general)
-        if work == LISTED:
-            flag_event(found, chunk, flagged + events, i, k)
-            events += 1
-        elif work == PULLED:
+        volume = bridge[k]
+        touching = touch[k] != 0
+        work = bridge_work(event[k], volume, touching, general)
+        if work == IDLE:
+            continue
+        if work == EVALUATE:
             j = partner[k]
-            f[i, 0] -= fc * d0
-            f[i, 1] -= fc * d1
-            f[i, 2] -= fc * d2
-            g0, g1 = fc * d0, fc * d1
-            if shift is not None and image[k] != NO_IMAGE:
-                g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
-            f[j, 0] += g0
-            f[j, 1] += g1
-            f[j, 2] += fc * d2
+            xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
+            d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
+            ruptures, fc = stretched_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
+            if not ruptures:
+                f[i, 0] -= fc * d0
+                f[i, 1] -= fc * d1
+                f[i, 2] -= fc * d2
+                g0, g1 = fc * d0, fc * d1
+                if shift is not None and image[k] != NO_IMAGE:
+                    g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+                f[j, 0] += g0
+                f[j, 1] += g1
+                f[j, 2] += fc * d2
+                continue
+            event[k] = BREAK
+        flag_event(found, chunk, flagged + events, i, k)
+        events += 1
     return events
 
 

@@ -14,8 +14,8 @@ from numba import config, cuda, float64, int64, njit
 from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law, viscous_law
 from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import (LISTED, PULLED, add_pair_load, bridge_pair, kick_particle, viscous_pair, viscous_wall_range,
-                      wall_range)
+from ..engine import (EVALUATE, IDLE, add_pair_load, bridge_work, kick_particle, stretched_bridge, viscous_pair,
+                      viscous_wall_range, wall_range)
 from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..pair_loop import turn_xy
 from ..geometry.walls import move_walls, near_mask, record_wall_build
@@ -258,7 +258,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
     the force on i into fi[k] [N] and the torque on i into ti[k] [N m]; j's reaction, turned back into its
     frame, into fj[k], tj[k]. A pair that does not touch drops its history. In a wet scene (``bridge`` not
     None) also the bridge's attraction (C R while touching where the law has a constant C, else the law:
-    wetdem.engine.bridge_pair), and flagged[k] = 1 for a formation or rupture for the event pass."""
+    wetdem.engine.stretched_bridge), and flagged[k] = 1 for a formation or rupture for the event pass."""
     i = cuda.grid(1)
     if i >= pos.shape[0]:
         return
@@ -327,14 +327,20 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
                 tj[k, 2] = -aj * m2
         if bridge is not None:
             flagged[k] = 0
-            work, fc, e0, e1, e2 = bridge_pair(k, x0, x1, x2, ri, pos, radius, partner, image, touch, shift, rot,
-                                               bridge, event, law, general)
-            if work == LISTED:
+            volume = bridge[k]
+            touching = touch[k] != 0
+            work = bridge_work(event[k], volume, touching, general)
+            if work == EVALUATE:
+                ruptures, fc = stretched_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
+                if ruptures:
+                    event[k] = BREAK
+                    flagged[k] = 1
+                else:
+                    F0 -= fc * d0
+                    F1 -= fc * d1
+                    F2 -= fc * d2
+            elif work != IDLE:
                 flagged[k] = 1
-            elif work == PULLED:
-                F0 -= fc * e0
-                F1 -= fc * e1
-                F2 -= fc * e2
         fi[k, 0] = F0
         fi[k, 1] = F1
         fi[k, 2] = F2
