@@ -280,6 +280,26 @@ def test_fixed_mode_every_contact_gets_the_volume():
     assert sim.particles.film_volumes.sum() == 0.0
 
 
+def test_fixed_mode_mercurydpm_is_wetdem_to_the_bit():
+    """With Willett's closed form in fixed mode the mercurydpm dialect differs from wetdem only where fixed mode
+    does not look (formation and rupture rules) or where the two give the same number (MercuryDPM's constant
+    overlap force 2πRγ cos θ is the law's value at s = 0, wetdem's hold-law): a sheared, shaken wet box with
+    many formations and ruptures ends in the same bits in both dialects."""
+    rules = {"mode": "fixed", "bridge_volume": 1e-11, "water_content": None, "max_bridge_volume": None,
+             "model": "willett-analytic"}
+    states = []
+    for dialect in ("wetdem", "mercurydpm"):
+        sim = wetdem.Simulation(shaken_wet_scene(dialect, rules=rules))
+        shake(sim, 2000)
+        formed, ruptured = sim.liquid.tally
+        assert formed > 50 and ruptured > 20, (dialect, formed, ruptured)
+        pairs, volumes = sim.bridges()
+        states.append((sim.particles.positions, sim.particles.velocities, sim.particles.angular_velocities,
+                       pairs, volumes))
+    for a, b in zip(*states):
+        assert np.array_equal(a, b)
+
+
 def test_dry_scene_has_no_liquid_state():
     sim = wetdem.Simulation(random_box_scene(n=100, phi=0.2) | {"particles": {"count": 100, "radius_min": 6e-4,
                                                                               "radius_max": 1.4e-3}})
