@@ -74,10 +74,10 @@ def bridge_work(ev, volume, touching, general):
 
 
 @njit(cache=True, inline="always")
-def stretched_bridge(ri, rj, d0, d1, d2, volume, touching, law):
-    """A bridge to evaluate (``bridge_work``) with d = x_i − x_j' [m]: at gap s = |d| − (r_i + r_j), a stretched
-    bridge whose s reached s_c(V) ruptures; else its attraction is F(s) (the force on i is −F(s) d/|d|).
-    Returns (ruptures, F(s)/|d|)."""
+def evaluated_bridge(ri, rj, d0, d1, d2, volume, touching, law):
+    """A bridge that ``bridge_work`` marks EVALUATE, with d = x_i − x_j' [m] and gap s = |d| − (r_i + r_j):
+    a stretched bridge whose s reached s_c(V) ruptures; otherwise (stretched, or touching under a law
+    without a constant C) its attraction is F(s), the force on i −F(s) d/|d|. Returns (ruptures, F(s)/|d|)."""
     dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     gap = dist - (ri + rj)
     if not touching and gap >= rupture_gap(ri, rj, volume, law):
@@ -107,7 +107,7 @@ def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bri
             j = partner[k]
             xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
             d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
-            ruptures, fc = stretched_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
+            ruptures, fc = evaluated_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
             if not ruptures:
                 f[i, 0] -= fc * d0
                 f[i, 1] -= fc * d1

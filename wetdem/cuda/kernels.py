@@ -14,7 +14,7 @@ from numba import config, cuda, float64, int64, njit
 from ..bridge_law import DRY, bridge_law, close_events, touching_needs_law, viscous_law
 from ..capillary_laws import effective_radius
 from ..contact.pair import release_contact, sphere_contact
-from ..engine import (EVALUATE, IDLE, add_pair_load, bridge_work, kick_particle, stretched_bridge, viscous_pair,
+from ..engine import (EVALUATE, IDLE, add_pair_load, bridge_work, evaluated_bridge, kick_particle, viscous_pair,
                       viscous_wall_range, wall_range)
 from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..pair_loop import turn_xy
@@ -258,7 +258,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
     the force on i into fi[k] [N] and the torque on i into ti[k] [N m]; j's reaction, turned back into its
     frame, into fj[k], tj[k]. A pair that does not touch drops its history. In a wet scene (``bridge`` not
     None) also the bridge's attraction (C R while touching where the law has a constant C, else the law:
-    wetdem.engine.stretched_bridge), and flagged[k] = 1 for a formation or rupture for the event pass."""
+    wetdem.engine.evaluated_bridge), and flagged[k] = 1 for a formation or rupture for the event pass."""
     i = cuda.grid(1)
     if i >= pos.shape[0]:
         return
@@ -331,7 +331,7 @@ def pair_forces(pos, vel, omega, radius, species, start, partner, image, touch, 
             touching = touch[k] != 0
             work = bridge_work(event[k], volume, touching, general)
             if work == EVALUATE:
-                ruptures, fc = stretched_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
+                ruptures, fc = evaluated_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
                 if ruptures:
                     event[k] = BREAK
                     flagged[k] = 1
