@@ -42,19 +42,6 @@ GROW_PAIRS = 1
 LOST_CONTACT = 2
 
 
-@njit(cache=True)
-def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
-                  found, chunk, lpar, lint):
-    """The bridge work of the ``listed`` particles pending[i0:] (``_bridges_of``), in particle order;
-    returns the number of pairs flagged for the event pass (listed in found[chunk])."""
-    law = bridge_law(lpar, lint)
-    events = 0
-    for p in range(i0, i0 + listed):
-        events += _bridges_of(pending[p], pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
-                              found, chunk, events, law)
-    return events
-
-
 # what a pair's bridge needs of the bridge pass (bridge_work)
 IDLE, LISTED, EVALUATE = 0, 1, 2
 
@@ -86,42 +73,47 @@ def evaluated_bridge(ri, rj, d0, d1, d2, volume, touching, law):
 
 
 @njit(cache=True)
-def _bridges_of(i, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event, found, chunk, flagged,
-                law):
-    """The bridge work of particle i's pairs that the pair loop only counts, done here in pair order so
-    that the pair loop itself holds no call: the formations it marked are listed in found[chunk] (from
-    position ``flagged``); a stretched bridge (gap s > 0) ruptures once s ≥ s_c(V), else its attraction
-    goes into f[i] and, turned back, f[j]; a touching bridge (s < 0) whose force has no constant C (see
-    ``touching_bridge_force``) gets the law's value at s. Returns the number of pairs listed."""
-    x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
-    ri = radius[i]
+def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
+                  found, chunk, lpar, lint):
+    """The bridge work of the ``listed`` particles pending[i0:] that the pair loop only counts, done here in
+    pair order so that the pair loop itself holds no call: the formations it marked are listed in
+    found[chunk]; a stretched bridge (gap s > 0) ruptures once s ≥ s_c(V), else its attraction goes into
+    f[i] and, turned back, f[j]; a touching bridge (s < 0) whose force has no constant C (see
+    ``touching_bridge_force``) gets the law's value at s. Returns the number of pairs flagged for the event
+    pass. One loop over the particles and their pairs, with no call per particle: a call taking the
+    arrays costs their reference counts each time."""
+    law = bridge_law(lpar, lint)
     general = touching_needs_law(law)
     events = 0
-    for k in range(start[i], start[i + 1]):
-        volume = bridge[k]
-        touching = touch[k] != 0
-        work = bridge_work(event[k], volume, touching, general)
-        if work == IDLE:
-            continue
-        if work == EVALUATE:
-            j = partner[k]
-            xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
-            d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
-            ruptures, fc = evaluated_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
-            if not ruptures:
-                f[i, 0] -= fc * d0
-                f[i, 1] -= fc * d1
-                f[i, 2] -= fc * d2
-                g0, g1 = fc * d0, fc * d1
-                if shift is not None and image[k] != NO_IMAGE:
-                    g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
-                f[j, 0] += g0
-                f[j, 1] += g1
-                f[j, 2] += fc * d2
+    for p in range(i0, i0 + listed):
+        i = pending[p]
+        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        for k in range(start[i], start[i + 1]):
+            volume = bridge[k]
+            touching = touch[k] != 0
+            work = bridge_work(event[k], volume, touching, general)
+            if work == IDLE:
                 continue
-            event[k] = BREAK
-        flag_event(found, chunk, flagged + events, i, k)
-        events += 1
+            if work == EVALUATE:
+                j = partner[k]
+                xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
+                d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
+                ruptures, fc = evaluated_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
+                if not ruptures:
+                    f[i, 0] -= fc * d0
+                    f[i, 1] -= fc * d1
+                    f[i, 2] -= fc * d2
+                    g0, g1 = fc * d0, fc * d1
+                    if shift is not None and image[k] != NO_IMAGE:
+                        g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+                    f[j, 0] += g0
+                    f[j, 1] += g1
+                    f[j, 2] += fc * d2
+                    continue
+                event[k] = BREAK
+            flag_event(found, chunk, events, i, k)
+            events += 1
     return events
 
 

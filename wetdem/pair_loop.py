@@ -53,7 +53,7 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
     A periodic image of j is x_j' = R x_j + t (R about the z axis; a translation t in a box, a rotation
     by ±α across a sector seam): the pair is evaluated with j's position, velocity and spin in that
     image, and j receives the reaction turned back, −Rᵀ F. In a wet scene, touching bridges with a
-    constant C are done here too; the particles whose pairs hold other bridge work (``engine._bridges_of``)
+    constant C are done here too; the particles whose pairs hold other bridge work (``engine._bridge_range``)
     are listed in pending[i0:] (returns how many). ``b``, ``bp``: the chunk's block (module docstring).
 
     The loop holds no tuple of arrays and no call: numba reference-counts every array taken out of a
@@ -80,7 +80,7 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
         vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
         wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
         si = np.uint32(species[i])
-        deferred = 0        # pairs with bridge work for _bridges_of
+        deferred = 0        # pairs with bridge work for engine._bridge_range
         for k in range(k0, k1):
             j = np.uint32(partner[k])
             xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
