@@ -8,7 +8,12 @@ memory bandwidth (a STREAM-like triad, compiled) and clock.
 
     PYTHONPATH=. python studies/benchmarks/profile_step.py --n 20000 --liquid none,fixed,migration
 
-Rows go to ``studies/benchmarks/profile.jsonl``; a markdown table is printed.
+Rows go to ``studies/benchmarks/profile.jsonl``; a markdown table is printed. With ``--scene`` it profiles a
+scene from a settled state instead, the force pass split into its parts per chunk (pair loop, deferred
+bridge pass, walls), each part called on its own on the states of successive steps:
+
+    PYTHONPATH=. python studies/benchmarks/profile_step.py --scene models/split-bottom.toml \
+        --start /tmp/wetdem-tts-split-bottom.toml-41503.npz --threads 1,2   # time_to_science.py's state
 """
 import argparse
 import json
@@ -19,8 +24,10 @@ import time
 import numpy as np
 from numba import njit, prange, set_num_threads
 
-from wetdem import engine
+from wetdem import engine, pair_loop
 from wetdem.bench import bench_scene, settled_packing
+from wetdem.liquid import liquid_arrays
+from wetdem.state import periodic_arrays
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -140,6 +147,66 @@ def profile(n, liquid, threads, steps, cache, with_fields):
                 force_bytes_per_s=bytes_step / force_s, bytes_per_pair=per_pair, bytes_per_particle=per_particle)
 
 
+def force_parts(sim, steps):
+    """Seconds per step of the force pass's parts per chunk, [chunk][zero, pairs, bridges, walls], each part of
+    ``engine.force_pass`` called on its own on the state of each of ``steps`` steps, which is then restored
+    (the parts increment springs and flag events) before the real step advances it."""
+    P, F, NL, T, params, walls = sim.P, sim.F, sim.NL, sim.tables, sim.params, sim.walls
+    dt, tension, friction = params[engine.DT], params[engine.TENSION] != 0, params[engine.FRICTION] != 0
+    n_chunks = F.bounds.shape[0] - 1
+    spent = np.zeros((n_chunks, 4))
+    for _ in range(steps):
+        shift, rot = periodic_arrays(sim.periodic)
+        bridge, event, found, pending, lpar, lint, counts, wall_bridge, wall_event, wall_liquid = \
+            liquid_arrays(NL, sim.liquid)
+        changed = [NL.touch, NL.xi] + [a for a in (event, wall_event) if a is not None]
+        if walls is not None:
+            changed += [walls.touch, walls.xi]
+        saved = [a.copy() for a in changed]
+        for c in range(n_chunks):
+            f, tq, i0, i1 = F.force[c], F.torque[c], F.bounds[c], F.bounds[c + 1]
+            t0 = time.perf_counter()
+            engine._zero_rows(f, F.rows[c, 0], F.rows[c, 1])
+            engine._zero_rows(tq, F.rows[c, 0], F.rows[c, 1])
+            t1 = time.perf_counter()
+            listed = pair_loop.pair_range(i0, i1, P.pos, P.vel, P.omega, P.radius, P.species, NL.start, NL.j,
+                                          NL.image, NL.touch, NL.xi, T, f, tq, dt, tension, friction, shift, rot,
+                                          bridge, event, pending, lpar, lint, F.block[c], F.block_pairs[c])
+            t2 = time.perf_counter()
+            if sim.liquid is not None and listed > 0:
+                engine._bridge_range(i0, listed, pending, P.pos, P.radius, NL.start, NL.j, NL.image, NL.touch, f,
+                                     shift, rot, bridge, event, found, c, lpar, lint)
+            t3 = time.perf_counter()
+            if walls is not None:
+                engine.wall_range(i0, i1, P.pos, P.vel, P.omega, P.radius, P.species, walls, T, f, tq, dt, tension,
+                                  friction, wall_bridge, wall_event, wall_liquid, lpar, lint)
+            t4 = time.perf_counter()
+            spent[c] += (t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+        for a, b in zip(changed, saved):
+            a[:] = b
+        sim.advance(1)
+    return spent / steps
+
+
+def scene_profile(path, start, threads, steps):
+    """The force pass's parts (``force_parts``) and the whole step of scene ``path`` from the settled state
+    ``start``, printed per chunk."""
+    from wetdem.scene import load_scene
+    from wetdem.simulation import Simulation
+    sim = Simulation(load_scene(path, {"particles.start": start, "particles.settle": False,
+                                       "simulation.progress": False, "simulation.threads": threads}))
+    sim.advance(100)
+    force_parts(sim, 5)                        # compiles / loads the kernels called from Python
+    parts = force_parts(sim, steps)
+    t_chunk = _timed(lambda: sim.advance(steps)) / steps
+    n_pairs = int(sim.NL.start[-1])
+    print(f"{path}, {len(sim.particles)} particles, {threads} thread(s): {n_pairs} listed pairs, "
+          f"{int(sim.NL.touch[:n_pairs].sum())} touching; step (run_chunk) {1e3 * t_chunk:.2f} ms")
+    for c, (zero, pairs, bridges, walls) in enumerate(parts):
+        print(f"  chunk {c}: zero {1e3 * zero:.2f} ms, pair loop {1e3 * pairs:.2f} ms, bridge pass "
+              f"{1e3 * bridges:.2f} ms, walls {1e3 * walls:.2f} ms")
+
+
 def table(rows, bandwidth):
     head = ("| N | liquid | thr | build | force | event | kick+drift | kick | fields | replica vs run_chunk | "
             "force ns/pair | force GB/s (of triad) | builds / event steps |")
@@ -165,8 +232,17 @@ def main():
     ap.add_argument("--fields", action="store_true", help="also accumulate fields at the default cadence")
     ap.add_argument("--cache", default=os.path.join(HERE, "out"))
     ap.add_argument("--jsonl", default=os.path.join(HERE, "profile.jsonl"))
+    ap.add_argument("--scene", help="profile this scene's force pass by parts instead of the benchmark packings")
+    ap.add_argument("--start", help="with --scene: its settled state (.npz)")
     args = ap.parse_args()
     threads = [int(t) for t in args.threads.split(",")]
+    if args.scene:
+        if not args.start:
+            ap.error("--scene needs --start (a settled state of the scene)")
+        for th in threads:
+            set_num_threads(th)
+            scene_profile(args.scene, args.start, th, args.steps or 50)
+        return
     bandwidth = {t: memory_bandwidth(t) for t in threads}
     machine = dict(machine=platform.processor() or platform.machine(), clock_hz=clock_hz(),
                    triad_bytes_per_s={str(t): b for t, b in bandwidth.items()})
