@@ -18,7 +18,7 @@ from dask.distributed import LocalCluster
 
 from wetdem.cli import main
 from wetdem.errors import SceneError
-from wetdem.study import load_study, plan, run_study
+from wetdem.study import ProgressLine, load_study, plan, run_study
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MINI = os.path.join(ROOT, "models", "split-bottom-mini.toml")
@@ -85,6 +85,29 @@ def test_bad_study_key_names_the_key(tmp_path, capsys):
     assert main(["study", str(bad), "--list"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "study.windw" in err[0]
+
+
+def test_eta_counts_runs_not_the_settling():
+    """Five runs on two workers after one settling: a 9-minute settling says nothing of a 90-minute run, so
+    the ETA waits for a run; then it is the rounds of two runs left times the run's wall time."""
+    lines = []
+
+    class Stream:
+        def write(self, text):
+            lines.append(text.strip())
+
+        def flush(self):
+            pass
+
+    bar = ProgressLine(6, 2, Stream(), settles=["settle"])
+    bar.update({"name": "settle", "status": "complete", "wall_s": 540.0})
+    assert lines[-1] == "runs 1/6 done, 0 failed, ETA ?"
+    bar.update({"name": "dry", "status": "complete", "wall_s": 5400.0})
+    assert lines[-1] == "runs 2/6 done, 0 failed, ETA 180 min"          # 4 runs left: 2 rounds of 90 min
+    bar.update({"name": "fixed", "status": "complete", "skipped": True})
+    assert lines[-1] == "runs 3/6 done (1 already complete), 0 failed, ETA 180 min"
+    bar.update({"name": "wet", "status": "failed", "error": "E"})
+    assert lines[-1] == "runs 4/6 done (1 already complete), 1 failed, ETA 90 min"
 
 
 def test_study_end_to_end(cluster, tiny, capsys):

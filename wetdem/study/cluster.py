@@ -6,7 +6,6 @@ dask is imported inside ``_client`` and ``run_study`` only: it is an optional de
 import math
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -17,24 +16,29 @@ from .tasks import failure_result, run_task, settle_task
 
 
 class ProgressLine:
-    """'runs 3/12 done, 1 failed, ETA 4 min' on stderr, rewritten in place on a terminal."""
+    """'runs 3/12 done, 1 failed, ETA 4 min' on stderr, rewritten in place on a terminal. The ETA is the
+    mean wall time of the runs completed here times the rounds of ``workers`` runs left; a settling (one of
+    ``settles``, the names of the settle tasks) is counted as done but is not a run's cost, and until a run
+    has completed here the ETA is '?'."""
 
-    def __init__(self, total, workers, stream=None, enabled=True):
+    def __init__(self, total, workers, stream=None, enabled=True, settles=()):
         self.total, self.workers = total, max(1, workers)
         self.stream = stream or sys.stderr
         self.enabled = enabled
-        self.t0 = time.perf_counter()
-        self.done = self.failed = self.skipped = 0
+        self.settles = frozenset(settles)
+        self.done = self.failed = self.skipped = self.settled = 0
         self.walls = []
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
 
     def update(self, result):
         self.done += 1
+        if result.get("name") in self.settles:
+            self.settled += 1
         if result.get("status") != "complete":
             self.failed += 1
         elif result.get("skipped"):
             self.skipped += 1
-        elif result.get("wall_s"):
+        elif result.get("wall_s") and result.get("name") not in self.settles:
             self.walls.append(float(result["wall_s"]))
         self.show(result)
 
@@ -42,9 +46,10 @@ class ProgressLine:
         left = self.total - self.done
         if left == 0:
             return "0 s"
-        if not self.walls:
+        runs_left = left - (len(self.settles) - self.settled)
+        if not self.walls or runs_left <= 0:
             return "?"
-        seconds = float(np.mean(self.walls)) * math.ceil(left / self.workers)
+        seconds = float(np.mean(self.walls)) * math.ceil(runs_left / self.workers)
         return f"{seconds / 60:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
 
     def show(self, result=None):
@@ -131,7 +136,7 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
         n_cluster = len(client.scheduler_info().get("workers", {})) or n_workers
         seeds = sorted({r["seed"] for r in runs}, key=lambda seed: -1 if seed is None else seed)
         settles = [settle_name(seed) for seed in seeds] if study["settle"]["enabled"] else []
-        bar = ProgressLine(len(runs) + len(settles), n_cluster, stream, progress)
+        bar = ProgressLine(len(runs) + len(settles), n_cluster, stream, progress, settles)
         futures = {}
         settle = {}
         for seed, name in zip(seeds, settles):
