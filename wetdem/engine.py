@@ -73,47 +73,44 @@ def evaluated_bridge(ri, rj, d0, d1, d2, volume, touching, law):
 
 
 @njit(cache=True)
-def _bridge_range(i0, listed, pending, pos, radius, start, partner, image, touch, f, shift, rot, bridge, event,
-                  found, chunk, lpar, lint):
-    """The bridge work of the ``listed`` particles pending[i0:] that the pair loop only counts, done here in
-    pair order so that the pair loop itself holds no call: the formations it marked are listed in
+def _bridge_range(first, listed, pending, pos, radius, partner, image, touch, f, shift, rot, bridge, event, found,
+                  chunk, lpar, lint):
+    """The bridge work of the ``listed`` pairs (k, i) in pending[first:] that the pair loop only lists, done
+    here in pair order so that the pair loop itself holds no call: the formations it marked are listed in
     found[chunk]; a stretched bridge (gap s > 0) ruptures once s ≥ s_c(V), else its attraction goes into
     f[i] and, turned back, f[j]; a touching bridge (s < 0) whose force has no constant C (see
     ``touching_bridge_force``) gets the law's value at s. Returns the number of pairs flagged for the event
-    pass. One loop over the particles and their pairs, with no call per particle: a call taking the
-    arrays costs their reference counts each time."""
+    pass. One loop over the listed pairs, with no call per pair: a call taking the arrays costs their
+    reference counts each time."""
     law = bridge_law(lpar, lint)
     general = touching_needs_law(law)
     events = 0
-    for p in range(i0, i0 + listed):
-        i = pending[p]
-        x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
-        ri = radius[i]
-        for k in range(start[i], start[i + 1]):
-            volume = bridge[k]
-            touching = touch[k] != 0
-            work = bridge_work(event[k], volume, touching, general)
-            if work == IDLE:
+    for p in range(first, first + listed):
+        k, i = np.uint64(pending[p, 0]), np.uint64(pending[p, 1])
+        volume = bridge[k]
+        touching = touch[k] != 0
+        work = bridge_work(event[k], volume, touching, general)
+        if work == IDLE:
+            continue
+        if work == EVALUATE:
+            j = partner[k]
+            xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
+            d0, d1, d2 = pos[i, 0] - xj0, pos[i, 1] - xj1, pos[i, 2] - xj2
+            ruptures, fc = evaluated_bridge(radius[i], radius[j], d0, d1, d2, volume, touching, law)
+            if not ruptures:
+                f[i, 0] -= fc * d0
+                f[i, 1] -= fc * d1
+                f[i, 2] -= fc * d2
+                g0, g1 = fc * d0, fc * d1
+                if shift is not None and image[k] != NO_IMAGE:
+                    g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
+                f[j, 0] += g0
+                f[j, 1] += g1
+                f[j, 2] += fc * d2
                 continue
-            if work == EVALUATE:
-                j = partner[k]
-                xj0, xj1, xj2 = image_position(pos, j, image[k], shift, rot)
-                d0, d1, d2 = x0 - xj0, x1 - xj1, x2 - xj2
-                ruptures, fc = evaluated_bridge(ri, radius[j], d0, d1, d2, volume, touching, law)
-                if not ruptures:
-                    f[i, 0] -= fc * d0
-                    f[i, 1] -= fc * d1
-                    f[i, 2] -= fc * d2
-                    g0, g1 = fc * d0, fc * d1
-                    if shift is not None and image[k] != NO_IMAGE:
-                        g0, g1 = turn_xy(rot[image[k], 0], -rot[image[k], 1], g0, g1)
-                    f[j, 0] += g0
-                    f[j, 1] += g1
-                    f[j, 2] += fc * d2
-                    continue
-                event[k] = BREAK
-            flag_event(found, chunk, events, i, k)
-            events += 1
+            event[k] = BREAK
+        flag_event(found, chunk, events, i, k)
+        events += 1
     return events
 
 
@@ -231,7 +228,7 @@ def force_pass(P, F, NL, T, params, walls, periodic, liquid):
                             lint, block[c], block_pairs[c])
         pair_events = 0
         if liquid is not None and listed > 0:
-            pair_events = _bridge_range(bounds[c], listed, pending, pos, radius, start, partner, image, touch, f,
+            pair_events = _bridge_range(start[bounds[c]], listed, pending, pos, radius, partner, image, touch, f,
                                         shift, rot, bridge, event, found, c, lpar, lint)
         wall_events = 0
         if walls is not None:

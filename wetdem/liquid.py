@@ -50,8 +50,9 @@ Liquid = namedtuple("Liquid", [
     "lint",          # int64 switches, indices below
     "counts",        # (C, 2) int64, events found by each force chunk in this step: pairs, walls
     "found",         # (C, L, 2) int64, (i, k) of the first L pairs each force chunk flagged, in pair order
-    "pending",       # (N,) int64 scratch of the force pass: particles with bridge work left after the pair
-                     #   loop (stretched bridges, formations, the law at contact), chunk c's from bounds[c]
+    "pending",       # (cap, 2) uint32 scratch of the force pass: (k, i) of the pairs with bridge work left
+                     #   after the pair loop (stretched bridges, formations, the law at contact), chunk c's
+                     #   from its first pair start[bounds[c]]; cap: the pair arrays' capacity
     "n_form",        # (N,) int64 scratch: formations of each particle in this pass
     "film_start",    # (N,) m^3 scratch: films at the start of the pass
     "wall_bridge",   # (N, W) m^3, particle-wall bridges (W = 0 when every wall's liquid.walls is "none")
@@ -103,10 +104,11 @@ FORM, BREAK = 1, 2
 EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
-def make_liquid(scene, radii, carrier, n_chunks, walls):
+def make_liquid(scene, radii, carrier, n_chunks, walls, pair_capacity):
     """Liquid arrays for a wet scene (films from film_volume, water_content, film_volumes or film_file, in the
     user's particle order as ``radii`` and ``carrier``, the wall that carries each particle or -1), or None
-    when dry. ``walls``: each analytic wall's liquid name, film at start and offer (wetdem.scene.wall_liquids).
+    when dry. ``walls``: each analytic wall's liquid name, film at start and offer (wetdem.scene.wall_liquids);
+    ``pair_capacity``: the length of the pair arrays (``pending_pairs``).
     With liquid.rough_walls = "dry" the rough-wall particles (carrier >= 0) hold no film."""
     table = scene["liquid"]
     if table["mode"] == "none":
@@ -160,7 +162,7 @@ def make_liquid(scene, radii, carrier, n_chunks, walls):
     kinds, films, offers = kinds[:walls], films[:walls], offers[:walls]
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
-                  found=np.zeros((n_chunks, listed, 2), np.int64), pending=np.zeros(n, np.int64),
+                  found=np.zeros((n_chunks, listed, 2), np.int64), pending=pending_pairs(pair_capacity),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   dry=dry, wall_bridge=np.zeros((n, walls)),
                   wall_liquid=np.array([WALL_LIQUIDS[kind] for kind in kinds], np.int64),
@@ -169,6 +171,11 @@ def make_liquid(scene, radii, carrier, n_chunks, walls):
                   wall_event=np.zeros((n, walls), np.uint8),
                   slots_k=np.zeros(64, np.int64), slots_room=np.zeros(64), tally=np.zeros(2, np.int64),
                   evaporated=np.zeros(1))
+
+
+def pending_pairs(pair_capacity):
+    """``Liquid.pending`` for pair arrays of length ``pair_capacity``: every pair of a chunk may be listed."""
+    return np.zeros((pair_capacity, 2), np.uint32)
 
 
 def read_film_file(path, key="liquid.film_file"):

@@ -53,8 +53,8 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
     A periodic image of j is x_j' = R x_j + t (R about the z axis; a translation t in a box, a rotation
     by ±α across a sector seam): the pair is evaluated with j's position, velocity and spin in that
     image, and j receives the reaction turned back, −Rᵀ F. In a wet scene, touching bridges with a
-    constant C are done here too; the particles whose pairs hold other bridge work (``engine._bridge_range``)
-    are listed in pending[i0:] (returns how many). ``b``, ``bp``: the chunk's block (module docstring).
+    constant C are done here too; the pairs that hold other bridge work (``engine._bridge_range``) are
+    listed as (k, i) in pending[start[i0]:], in pair order (returns how many). ``b``, ``bp``: the chunk's block (module docstring).
 
     The loop holds no tuple of arrays and no call: numba reference-counts every array taken out of a
     tuple and every array passed into a function, and a call, even one rarely made, keeps its array fields
@@ -67,7 +67,8 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
         law = bridge_law(lpar, lint)
     contact, convention = law.contact, law.convention
     general = touching_needs_law(law)
-    listed = 0
+    listed = np.uint64(0)
+    first = np.uint64(start[i0])        # this chunk's rows of pending
     nt = np.uint64(0)
     for i in range(np.uint64(i0), np.uint64(i1)):
         k0, k1 = np.uint64(start[i]), np.uint64(start[i + np.uint64(1)])
@@ -80,7 +81,6 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
         vi0, vi1, vi2 = vel[i, 0], vel[i, 1], vel[i, 2]
         wi0, wi1, wi2 = omega[i, 0], omega[i, 1], omega[i, 2]
         si = np.uint32(species[i])
-        deferred = 0        # pairs with bridge work for engine._bridge_range
         for k in range(k0, k1):
             j = np.uint32(partner[k])
             xj0, xj1, xj2 = pos[j, 0], pos[j, 1], pos[j, 2]
@@ -118,11 +118,14 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
                 bridged = volume > 0.0
                 held = touching and bridged and contact > 0.0      # its force is C R (touching_bridge_force)
                 b[HELD + nt] = 1.0 if held else 0.0
-                deferred += (not touching and bridged and event[k] != BREAK)    # a stretched bridge
-                deferred += touching and bridged and not contact > 0.0 and general
-                if touching and not bridged and not was:
+                formed = touching and not bridged and not was
+                if formed:
                     event[k] = FORM
-                    deferred += 1
+                if pending is not None:     # bridge work for engine._bridge_range: written always, kept if any
+                    pending[first + listed, 0] = k
+                    pending[first + listed, 1] = i
+                    listed += np.uint64((not touching and bridged and event[k] != BREAK)    # a stretched bridge
+                                        or (touching and bridged and not contact > 0.0 and general) or formed)
             b[D0 + nt], b[D1 + nt], b[D2 + nt], b[DIST2 + nt] = d0, d1, d2, dist2
             b[RI + nt], b[RJ + nt] = ri, rj
             b[V0 + nt], b[V1 + nt], b[V2 + nt] = vi0 - vj0, vi1 - vj1, vi2 - vj2
@@ -134,12 +137,9 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
                 b[GT + nt], b[MU + nt] = gt_t[si, sj], mu_t[si, sj]
             bp[PK, nt], bp[PI, nt], bp[PJ, nt], bp[PCODE, nt] = k, i, j, code
             nt += np.uint64(touching)
-        if pending is not None and deferred > 0:
-            pending[i0 + listed] = i
-            listed += 1
     _flush(nt, b, bp, xi, f, tq, dt, tension, friction, shift, rot, bridge, contact, convention, kn_t, gn_t,
            kt_t, gt_t, mu_t)
-    return listed
+    return int(listed)
 
 
 @njit(cache=True, inline="always")

@@ -15,7 +15,7 @@ from .geometry import split_bottom
 from .geometry.walls import make_walls, wall_tables
 from .neighbors import make_grid, make_scratch
 from .io.state_file import load_state, restore_history
-from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid
+from .liquid import MIGRATION, MODE, largest_rupture_distance, make_liquid, pending_pairs
 from .guard import finite_or_raise
 from .scene import Scene, check_duration, load_scene, wall_liquids
 from .species import pair_tables, shortest_contact_time
@@ -283,7 +283,7 @@ class Simulation:
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list), chunks)
         capacity = 8 * n + 64
-        self.liquid = make_liquid(self.scene, radii, carrier, chunks, wall_liquids(self.scene))
+        self.liquid = make_liquid(self.scene, radii, carrier, chunks, wall_liquids(self.scene), capacity)
         self.wet = self.liquid is not None
         self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
         self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
@@ -421,6 +421,8 @@ class Simulation:
                 new.rev_start[:] = old.rev_start
                 new.rev_k[:m] = old.rev_k[:m]
             setattr(self, name, new)
+        if self.wet:
+            self.liquid = self.liquid._replace(pending=pending_pairs(capacity))
 
     def _check_status(self, status):
         if status == engine.GROW_PAIRS:

@@ -174,7 +174,7 @@ def force_parts(sim, steps):
                                           bridge, event, pending, lpar, lint, F.block[c], F.block_pairs[c])
             t2 = time.perf_counter()
             if sim.liquid is not None and listed > 0:
-                engine._bridge_range(i0, listed, pending, P.pos, P.radius, NL.start, NL.j, NL.image, NL.touch, f,
+                engine._bridge_range(NL.start[i0], listed, pending, P.pos, P.radius, NL.j, NL.image, NL.touch, f,
                                      shift, rot, bridge, event, found, c, lpar, lint)
             t3 = time.perf_counter()
             if walls is not None:

@@ -31,8 +31,12 @@ _LIQUID_STATE = ("film", "wall_bridge", "wall_event", "wall_store", "tally", "ev
 _PAIR_STATE = ("j", "image", "touch", "xi", "bridge", "share", "event")     # besides start
 
 
+_HOST_ONLY = ("pending",)   # scratch of the CPU force pass (wetdem.liquid.Liquid): length 0 on the device
+
+
 def _to_device(tup):
-    return type(tup)(*(cuda.to_device(np.ascontiguousarray(a)) for a in tup))
+    return type(tup)(*(cuda.to_device(np.ascontiguousarray(a[:0] if name in _HOST_ONLY else a))
+                       for name, a in zip(tup._fields, tup)))
 
 
 class DeviceEngine:
@@ -99,7 +103,8 @@ class DeviceEngine:
         for dev, host in ((self.P, sim.P), (self.walls, sim.walls), (self.T, sim.tables), (self.liquid, sim.liquid)):
             if dev is not None:
                 for name in host._fields:
-                    getattr(dev, name).copy_to_device(np.ascontiguousarray(getattr(host, name)))
+                    if name not in _HOST_ONLY:
+                        getattr(dev, name).copy_to_device(np.ascontiguousarray(getattr(host, name)))
         m = len(sim.NL.j)
         self.NL.start.copy_to_device(sim.NL.start)
         for name in _PAIR_STATE:
