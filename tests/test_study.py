@@ -44,6 +44,7 @@ dialect = ["wetdem"]
 [migration]
 match = [2e-11]
 dialect = ["wetdem"]
+set = {{ "simulation.threads" = 2 }}
 
 [[run]]
 name = "broken"
@@ -55,7 +56,7 @@ set = {{ "liquid.mode" = "fixed", "liquid.bridge_volume" = -1.0 }}
 @pytest.fixture(scope="module")
 def cluster():
     cl = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}, silence_logs=40)
+                      env={"NUMBA_NUM_THREADS": "2", "OMP_NUM_THREADS": "1"}, silence_logs=40)
     yield cl
     cl.close()
 
@@ -75,6 +76,25 @@ def test_plan_names_and_matching(tiny):
     migr = runs[2]
     assert migr["match"] == "fixed-wetdem-20nl"
     assert migr["overrides"]["liquid.max_bridge_volume"] == pytest.approx(4e-11)
+    assert [r["threads"] for r in runs] == [1, 1, 2, 1]         # migration.set asks for two
+
+
+def test_runs_with_threads_go_last_one_at_a_time(tiny):
+    from wetdem.study.cluster import _late_runs
+    runs = plan(load_study(str(tiny)))
+    assert _late_runs(runs) == {"migration-wetdem-20nl"}
+    # a fixed run with two threads takes its migration run with it: that one must wait for it anyway
+    runs[1]["threads"] = 2
+    assert _late_runs(runs) == {"fixed-wetdem-20nl", "migration-wetdem-20nl"}
+
+
+@pytest.mark.parametrize("threads", [0, 1.5, "2", True])
+def test_study_threads_must_be_a_whole_number(tmp_path, threads):
+    bad = tmp_path / "bad.toml"
+    value = f'"{threads}"' if isinstance(threads, str) else str(threads).lower()
+    bad.write_text(TINY.replace('"simulation.threads" = 2', f'"simulation.threads" = {value}'))
+    with pytest.raises(SceneError, match="simulation.threads"):
+        plan(load_study(str(bad)))
 
 
 def test_bad_study_key_names_the_key(tmp_path, capsys):
@@ -151,6 +171,13 @@ def test_study_end_to_end(cluster, tiny, capsys):
         done = json.loads((out / "fixed-wetdem-20nl" / "done.json").read_text())
         scene = tomllib.loads((out / "migration-wetdem-20nl" / "scene.toml").read_text())
         assert scene["liquid"]["water_content"] == pytest.approx(done["result"]["water_content"])
+        # the two-thread run ran on two threads, after every one-thread run had ended
+        assert scene["simulation"]["threads"] == 2
+        assert tomllib.loads((out / "fixed-wetdem-5nl" / "scene.toml").read_text())["simulation"]["threads"] == 1
+        migration = json.loads((out / "migration-wetdem-20nl" / "done.json").read_text())["result"]
+        began = os.path.getmtime(out / "migration-wetdem-20nl" / "done.json") - migration["wall_s"]
+        assert all(os.path.getmtime(out / name / "done.json") <= began
+                   for name in ("fixed-wetdem-5nl", "fixed-wetdem-20nl"))
         p = ds["contact_number_probability"].sel(mode="fixed", dialect="wetdem", zone="all")
         assert np.allclose(p.sum("contact_number"), 1.0)
 

@@ -71,9 +71,10 @@ class ProgressLine:
             self.stream.flush()
 
 
-def _client(scheduler, workers):
+def _client(scheduler, workers, threads=1):
     """A dask.distributed Client: to the given scheduler address, or to a new LocalCluster with
-    ``workers`` single-threaded worker processes (NUMBA_NUM_THREADS=1 in each)."""
+    ``workers`` worker processes of one dask thread each, whose numba may use ``threads`` threads
+    (NUMBA_NUM_THREADS; the most any run of the study asks for)."""
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
@@ -81,7 +82,7 @@ def _client(scheduler, workers):
     if scheduler:
         return Client(scheduler), None
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    env = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1"}
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                            env=env, silence_logs=40)
     return Client(cluster), cluster
@@ -114,6 +115,22 @@ def _kept(study, runs, results):
     return kept
 
 
+def _late_runs(runs):
+    """The names of the runs that use more than one thread, and of the runs that take their water content
+    from one of them: these run one at a time once every other run is done, so that the study never asks
+    for more threads at once than its workers have cores (a worker process per core)."""
+    late = set()
+    for run in runs:            # plan order: a matched run comes before the runs that take its water content
+        if run["threads"] > 1 or run["match"] in late:
+            late.add(run["name"])
+    return late
+
+
+def _run_after(before, study, run, settled, matched):
+    """``run_task`` once the tasks ``before`` are done (dask passes their results: a dependency only)."""
+    return run_task(study, run, settled, matched)
+
+
 def run_study(study, scheduler=None, workers=None, only=None, progress=True, stream=None):
     """Run (or complete) a study on dask.distributed; returns the list of result dicts (the settlings first) and
     writes the combined file. ``only``: run just these run names (and what they depend on); the combined file
@@ -129,7 +146,7 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
         runs = [r for r in runs if r["name"] in wanted]
     os.makedirs(study["out"], exist_ok=True)
     n_workers = workers or study["workers"] or min(len(runs) or 1, os.cpu_count() or 1)
-    client, cluster = _client(scheduler, n_workers)
+    client, cluster = _client(scheduler, n_workers, max((r["threads"] for r in runs), default=1))
     stream = stream or sys.stderr
     results = []
     try:
@@ -144,11 +161,16 @@ def run_study(study, scheduler=None, workers=None, only=None, progress=True, str
                                          key=f"{study['name']}-{name}-{os.urandom(4).hex()}")
             futures[settle[seed]] = name
         by_name = {}
-        for run in runs:
+        late = _late_runs(runs)
+        for run in [r for r in runs if r["name"] not in late] + [r for r in runs if r["name"] in late]:
             matched = by_name.get(run["match"]) if run["match"] else None
-            fut = client.submit(run_task, study, run, settle.get(run["seed"]), matched, pure=False,
-                                key=f"{study['name']}-{run['name']}-{os.urandom(4).hex()}",
-                                priority=-len(by_name))
+            key = f"{study['name']}-{run['name']}-{os.urandom(4).hex()}"
+            if run["name"] in late:     # after every other run, and after the late run before it
+                fut = client.submit(_run_after, list(by_name.values()), study, run, settle.get(run["seed"]),
+                                    matched, pure=False, key=key)
+            else:
+                fut = client.submit(run_task, study, run, settle.get(run["seed"]), matched, pure=False, key=key,
+                                    priority=-len(by_name))
             by_name[run["name"]] = fut
             futures[fut] = run["name"]
         bar.show()

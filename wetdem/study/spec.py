@@ -24,7 +24,7 @@ STUDY_KEYS = {
 PEER_CODES = ("liggghts", "yade")
 MODES = tuple(mode for mode in SCHEMA.keys["liquid"].keys["mode"].choices if mode != "none")
 DIALECT_NAMES = tuple(DIALECTS)
-THREAD_OVERRIDES = {"simulation.threads": 1, "simulation.progress": False}
+THREAD_OVERRIDES = {"simulation.threads": 1, "simulation.progress": False}   # a run's threads: _run_threads
 
 
 def _nl(volume):
@@ -237,7 +237,7 @@ def plan(study):
     (fixed/migration; None: from the scene), dialect, bridge_volume (the study coordinate; None: from the
     scene), steps_per_contact (None: the scene's), seed (None: the scene's, one shared settling), overrides, and for migration runs ``match``
     (the name of the fixed run whose water content they take: the same seed's, at the first resolution
-    of sweep.steps_per_contact) and ``max_bridge_volume``."""
+    of sweep.steps_per_contact) and ``max_bridge_volume``, and threads (``_run_threads``)."""
     runs = []
     names = set()
 
@@ -245,6 +245,7 @@ def plan(study):
         if run["name"] in names or run["name"].startswith("settle"):
             raise SceneError("run.name", "names a run twice (or starts with 'settle')", run["name"])
         names.add(run["name"])
+        run["threads"] = _run_threads(run["overrides"], study["set"])
         runs.append(run)
 
     sw, mi = study["sweep"], study["migration"]
@@ -293,6 +294,17 @@ def plan(study):
             add(with_coords({"name": run["name"], "mode": run["mode"], "dialect": None, "bridge_volume": None,
                              "overrides": dict(run["set"]), "match": None}, None, seed))
     return runs
+
+
+def _run_threads(overrides, common):
+    """The threads of a run: ``simulation.threads`` of its own overrides (sweep.set, migration.set, run.set),
+    else of study.set, else 1. A whole number >= 1: "auto" (0) would make the run's bits depend on the
+    machine it lands on."""
+    threads = overrides.get("simulation.threads", common.get("simulation.threads", 1))
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise SceneError("simulation.threads", "of a study run must be a whole number >= 1 (a run's bits depend "
+                         "on its thread count)", threads)
+    return threads
 
 
 def mode_overrides(mode):

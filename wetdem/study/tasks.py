@@ -157,7 +157,7 @@ def run_task(study, run, settled=None, matched=None, check_only=False):
                 raise RuntimeError(f"the matched fixed run {run['match']} failed"
                                    + (f": {matched.get('error')}" if matched else ""))
             over["liquid.water_content"] = float(matched["water_content"])
-        over.update(THREAD_OVERRIDES)
+        over.update(THREAD_OVERRIDES, **{"simulation.threads": run["threads"]})
         scene = load_scene(study["scene"], over)
         folder = os.path.join(study["out"], name)
         settle_key = None if settled is None else settled.get("key")
@@ -228,7 +228,10 @@ def _simulate(study, run, scene, folder, key):
     duration = study["duration"]
     partial = os.path.join(folder, PARTIAL)
     ckpt = _partial_checkpoint(partial, key)
-    sim = Simulation(scene, threads=1, restart=ckpt)
+    sim = Simulation(scene, threads=run["threads"], restart=ckpt)
+    if sim.threads != run["threads"]:       # Simulation caps the threads at numba's: the bits would differ
+        raise SceneError("simulation.threads", f"asks for {run['threads']} threads; numba in this worker has "
+                         f"{sim.threads} (start the workers with NUMBA_NUM_THREADS >= {run['threads']})")
     free = sim.P.inv_mass > 0
     initial = study_bridge_volume(scene, sim.P.radius[free])
     if ckpt is None:
