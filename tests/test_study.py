@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 import tomllib
 import xarray as xr
-from dask.distributed import LocalCluster
 
 from wetdem.cli import main
 from wetdem.errors import SceneError
 from wetdem.study import ProgressLine, load_study, plan, run_study
+from wetdem.study.cluster import _client, _late_runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MINI = os.path.join(ROOT, "models", "split-bottom-mini.toml")
@@ -55,8 +55,15 @@ set = {{ "liquid.mode" = "fixed", "liquid.bridge_volume" = -1.0 }}
 
 @pytest.fixture(scope="module")
 def cluster():
-    cl = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      env={"NUMBA_NUM_THREADS": "2", "OMP_NUM_THREADS": "1"}, silence_logs=40)
+    """The study's own LocalCluster (``_client``), two workers whose numba may use two threads; this
+    process's NUMBA_NUM_THREADS, which ``_client`` sets for the workers it spawns, is put back."""
+    saved = os.environ.get("NUMBA_NUM_THREADS")
+    client, cl = _client(None, 2, threads=2)
+    if saved is None:
+        os.environ.pop("NUMBA_NUM_THREADS")
+    else:
+        os.environ["NUMBA_NUM_THREADS"] = saved
+    client.close()
     yield cl
     cl.close()
 
@@ -80,7 +87,6 @@ def test_plan_names_and_matching(tiny):
 
 
 def test_runs_with_threads_go_last_one_at_a_time(tiny):
-    from wetdem.study.cluster import _late_runs
     runs = plan(load_study(str(tiny)))
     assert _late_runs(runs) == {"migration-wetdem-20nl"}
     # a fixed run with two threads takes its migration run with it: that one must wait for it anyway

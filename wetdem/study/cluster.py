@@ -81,7 +81,9 @@ def _client(scheduler, workers, threads=1):
         raise SceneError("study", "needs dask.distributed: pip install 'wetdem[cluster]'") from None
     if scheduler:
         return Client(scheduler), None
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    # the worker processes inherit this process's environment when numba starts in them, before dask sets
+    # ``env``: both must agree, or numba refuses to change its thread count later
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)
     env = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1"}
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                            env=env, silence_logs=40)
