@@ -4,7 +4,8 @@ A study is a sweep over bridge volume and dialect of one scene (and, where the s
 time-step resolution ``steps_per_contact`` and over independent fillings ``seeds``): fixed-volume runs (every contact gets a
 bridge of V_b; V_b = 0 is the dry run), migration runs whose initial water content matches the measured
 water content of a fixed run, and any explicit runs. Each run is one task on a dask.distributed cluster —
-a LocalCluster on this machine by default (one single-threaded worker process per core), or an existing
+a LocalCluster on this machine by default (one worker process per core, a thread per run unless the study
+file asks for more: docs/studies.md, "Threads"), or an existing
 cluster given by its scheduler address — and writes its own folder::
 
     OUT/settle/settled.npz, done.json         the shared settled start (when [settle] is on; with
