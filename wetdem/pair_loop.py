@@ -54,7 +54,8 @@ def pair_range(i0, i1, pos, vel, omega, radius, species, start, partner, image, 
     by ±α across a sector seam): the pair is evaluated with j's position, velocity and spin in that
     image, and j receives the reaction turned back, −Rᵀ F. In a wet scene, touching bridges with a
     constant C are done here too; the pairs that hold other bridge work (``engine._bridge_range``) are
-    listed as (k, i) in pending[start[i0]:], in pair order (returns how many). ``b``, ``bp``: the chunk's block (module docstring).
+    listed as (k, i) in pending[start[i0]:], in pair order (returns how many). ``b``, ``bp``: the chunk's
+    block (module docstring).
 
     The loop holds no tuple of arrays and no call: numba reference-counts every array taken out of a
     tuple and every array passed into a function, and a call, even one rarely made, keeps its array fields
