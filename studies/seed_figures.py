@@ -181,9 +181,14 @@ def band_in_time(table, folder):
                         color=color, label=f"{cond} ({n})")
             first = mean_se([v[0] - np.nanmean(v[half:]) for v in series])
             drift = mean_se([np.nanmean(v[half:]) - np.nanmean(v[1:half]) for v in series])
+            scatter = ""
+            if n == 1:      # one run: the drift against the scatter of its windows about each half's mean
+                a, b = series[0][1:half], series[0][half:]
+                se = math.sqrt(np.nanvar(a, ddof=1) / np.isfinite(a).sum() + np.nanvar(b, ddof=1) / np.isfinite(b).sum())
+                scatter = f" (± {1e3 * se:.2g} from the scatter of the windows about their half's mean)"
             lines.append(f"- {cond}, surface {key}: the first window (strain 0–{strain[0] * 2:.1f}) "
                          f"{fmt(*first, 1e3)} mm from the second half's mean; drift from the first half "
-                         f"(after it) to the second: {fmt(*drift, 1e3)} mm")
+                         f"(after it) to the second: {fmt(*drift, 1e3)} mm{scatter}")
     for ax, label in zip(axes, ("surface $R_c$ [mm]", "surface $W$ [mm]")):
         ax.set_xlabel("strain in the band γ")
         ax.set_ylabel(label)
