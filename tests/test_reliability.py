@@ -84,6 +84,24 @@ def test_restart_gives_identical_bits(case, tmp_path):
     assert a.liquid_balance() == b.liquid_balance()
 
 
+def test_restart_after_the_pair_arrays_grew(tmp_path):
+    """A checkpoint of a wet run whose pair arrays grew past their first capacity resumes with every array
+    indexed by pair at that capacity, the force pass's per-pair scratch (Liquid.pending) included, and goes
+    on to the same bits."""
+    scene = RESTART_CASES["wet-box-walls"][0]()
+    a = wetdem.Simulation(scene)
+    a.advance(500)
+    a._grow(2 * len(a.NL.j))
+    path = str(tmp_path / "ck.npz")
+    save_checkpoint(path, a)
+    b = wetdem.Simulation(scene, restart=path)
+    assert len(b.NL.j) == len(a.NL.j) > 8 * len(a.P.radius) + 64
+    assert len(b.liquid.pending) == len(b.NL.j) == len(b.NS.j)
+    a.advance(500)
+    b.advance(500)
+    assert_same_bits(engine_arrays(a), engine_arrays(b))
+
+
 def test_checkpoint_holds_no_scratch_and_resumes_without_it(tmp_path):
     """The pair loop's blocks are scratch of one force pass: a checkpoint leaves them out, and one written
     without them (by a version before them) resumes to the same bits."""

@@ -104,11 +104,11 @@ FORM, BREAK = 1, 2
 EVENT_LIST_FRACTION, EVENT_LIST_MIN = 8, 64
 
 
-def make_liquid(scene, radii, carrier, n_chunks, walls, pair_capacity):
+def make_liquid(scene, radii, carrier, n_chunks, walls):
     """Liquid arrays for a wet scene (films from film_volume, water_content, film_volumes or film_file, in the
     user's particle order as ``radii`` and ``carrier``, the wall that carries each particle or -1), or None
-    when dry. ``walls``: each analytic wall's liquid name, film at start and offer (wetdem.scene.wall_liquids);
-    ``pair_capacity``: the length of the pair arrays (``pending_pairs``).
+    when dry. ``walls``: each analytic wall's liquid name, film at start and offer (wetdem.scene.wall_liquids).
+    ``pending`` is sized with the pair lists (``Simulation.pair_lists``).
     With liquid.rough_walls = "dry" the rough-wall particles (carrier >= 0) hold no film."""
     table = scene["liquid"]
     if table["mode"] == "none":
@@ -162,7 +162,7 @@ def make_liquid(scene, radii, carrier, n_chunks, walls, pair_capacity):
     kinds, films, offers = kinds[:walls], films[:walls], offers[:walls]
     listed = max(EVENT_LIST_MIN, n // (EVENT_LIST_FRACTION * n_chunks))
     return Liquid(film=film, lpar=lpar, lint=lint, counts=np.zeros((n_chunks, 2), np.int64),
-                  found=np.zeros((n_chunks, listed, 2), np.int64), pending=pending_pairs(pair_capacity),
+                  found=np.zeros((n_chunks, listed, 2), np.int64), pending=pending_pairs(0),
                   n_form=np.zeros(n, np.int64), film_start=np.zeros(n),
                   dry=dry, wall_bridge=np.zeros((n, walls)),
                   wall_liquid=np.array([WALL_LIQUIDS[kind] for kind in kinds], np.int64),

@@ -282,11 +282,9 @@ class Simulation:
         self.max_disp2 = np.zeros(chunks)
         self.grid = make_grid(n, max(4 * n, 64) + self._periodic_cells(cell))
         self.scratch = make_scratch(n, len(self.wall_list), chunks)
-        capacity = 8 * n + 64
-        self.liquid = make_liquid(self.scene, radii, carrier, chunks, wall_liquids(self.scene), capacity)
+        self.liquid = make_liquid(self.scene, radii, carrier, chunks, wall_liquids(self.scene))
         self.wet = self.liquid is not None
-        self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
-        self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
+        self.pair_lists(8 * n + 64)
         self._warn_validity(radii)
         self.step_count = 0
         self.start_time = 0.0
@@ -406,11 +404,20 @@ class Simulation:
         pairs, n_flagged = event_pass(self.P.radius, self.NL, self.liquid, True)
         close_events(self.P, self.F, self.NL, self.periodic, self.liquid, pairs, n_flagged)
 
+    def pair_lists(self, capacity):
+        """Empty neighbour lists NL and NS of ``capacity`` pairs, and the force pass's per-pair scratch
+        (``Liquid.pending``) of the same length: every array indexed by pair has the lists' capacity."""
+        n = len(self.P.radius)
+        self.NL = empty_neighbor_list(n, capacity, self.friction, self.wet)
+        self.NS = empty_neighbor_list(n, capacity, self.friction, self.wet)
+        if self.wet:
+            self.liquid = self.liquid._replace(pending=pending_pairs(capacity))
+
     def _grow(self, needed):
         capacity = int(needed * 1.3) + 64
-        for name in ("NL", "NS"):
-            old = getattr(self, name)
-            new = empty_neighbor_list(len(old.start) - 1, capacity, self.friction, self.wet)
+        lists = self.NL, self.NS
+        self.pair_lists(capacity)
+        for old, new in zip(lists, (self.NL, self.NS)):
             m = min(len(old.j), capacity)
             new.start[:] = old.start
             new.j[:m], new.image[:m], new.touch[:m] = old.j[:m], old.image[:m], old.touch[:m]
@@ -420,9 +427,6 @@ class Simulation:
                 new.bridge[:m], new.share[:m], new.event[:m] = old.bridge[:m], old.share[:m], old.event[:m]
                 new.rev_start[:] = old.rev_start
                 new.rev_k[:m] = old.rev_k[:m]
-            setattr(self, name, new)
-        if self.wet:
-            self.liquid = self.liquid._replace(pending=pending_pairs(capacity))
 
     def _check_status(self, status):
         if status == engine.GROW_PAIRS:

@@ -28,7 +28,6 @@ import numpy as np
 
 from ..engine import balance_chunks, set_forces
 from ..errors import SceneError
-from ..state import empty_neighbor_list
 from .state_file import state_arrays, validate_state, write_npz
 
 FORMAT = "wetdem-checkpoint"
@@ -150,8 +149,7 @@ def restore_checkpoint(sim, ckpt):
         force, torque = ckpt["raw.F.force"].sum(axis=0), ckpt["raw.F.torque"].sum(axis=0)
     m, capacity = int(meta["n_pairs"]), int(meta["capacity"])
     capacity = max(capacity, m)
-    sim.NL = empty_neighbor_list(n, capacity, sim.friction, sim.wet)
-    sim.NS = empty_neighbor_list(n, capacity, sim.friction, sim.wet)
+    sim.pair_lists(capacity)
     for name in sim.NL._fields:
         dst, src = getattr(sim.NL, name), ckpt[f"raw.NL.{name}"]
         if name in ("start", "rev_start"):
