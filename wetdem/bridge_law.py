@@ -150,11 +150,12 @@ def bridge_law(lpar, lint):
                      lpar[THETA], lpar[CAP_RATIO], lpar[CONTACT_COEFF])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bridge_force(ri, rj, gap, volume, law):
     """Attractive capillary force [N] of a bridge of ``volume`` at surface gap ``gap`` (negative while
-    overlapping), with the dialect's radius convention and overlap rule. Kept out of line: the pair
-    loops call it for stretched bridges and for touching ones without a constant C."""
+    overlapping), with the dialect's radius convention and overlap rule. Inlined: it takes scalars only
+    (no reference counts), so the bridge pass, which evaluates it for every stretched bridge, makes no
+    call per bridge."""
     r_eff = effective_radius(ri, rj, law.convention)
     r1, r2 = ri, rj
     if law.pair_effective:
@@ -165,7 +166,7 @@ def bridge_force(ri, rj, gap, volume, law):
 @njit(cache=True, inline="always")
 def touching_bridge_force(ri, rj, gap, volume, law):
     """Force [N] of a bridge between overlapping particles (gap < 0): C R where the overlap rule makes it
-    V-independent (``capillary_laws.contact_force_coefficient``, one product), else the law out of line."""
+    V-independent (``capillary_laws.contact_force_coefficient``, one product), else the law itself."""
     if law.contact > 0.0:
         return law.contact * effective_radius(ri, rj, law.convention)
     return bridge_force(ri, rj, gap, volume, law)

@@ -9,7 +9,10 @@ cell with every length scaled by 2^(-1/3) and half the grains) and the full-size
 the poured grains are then at rest on the bottom: a step of grains still falling costs more, since the
 neighbour list is rebuilt more often) and then times the sheared cell from that state at each dt = t_c/k,
 alternating the resolutions
-(A B A B, medians of ``--repeats``). Rows go to studies/split-bottom/time-to-science.jsonl with the
+(A B A B, ``--repeats`` blocks of ``--steps`` steps each). Each row holds the median block and the best
+block: the machine's second virtual core is shared with another tenant, whose load changes a run's speed
+by up to 2× within seconds, so the median is what a run sees on the shared machine and the best block
+what the code does when the core is free. Rows go to studies/split-bottom/time-to-science.jsonl with the
 machine's load; the table is printed. The whole 360° cell (about 145 000 grains) is projected from the
 full-size quarter cell's rate per particle-step.
 """
@@ -80,23 +83,27 @@ def main():
                 for k, sim in sims.items():
                     rates[k].append(rate(sim, args.steps))
             for k, sim in sims.items():
-                psteps = statistics.median(rates[k])
+                psteps, best = statistics.median(rates[k]), max(rates[k])
                 wall = len(sim.particles) / sim.dt / psteps
                 row = dict(cell=name, model=model, particles=len(sim.particles), threads=threads,
-                           steps_per_contact=k, dt=sim.dt, psteps=psteps, wall_per_simulated_s=wall,
-                           seed_run_h=wall * SEED_RUN_S / 3600, load=os.getloadavg()[0],
-                           when=time.strftime("%Y-%m-%d %H:%M"))
+                           steps_per_contact=k, dt=sim.dt, psteps=psteps, psteps_best=best, blocks=rates[k],
+                           steps_per_block=args.steps, wall_per_simulated_s=wall,
+                           seed_run_h=wall * SEED_RUN_S / 3600, seed_run_h_best=wall * psteps / best * SEED_RUN_S / 3600,
+                           load=os.getloadavg()[0], when=time.strftime("%Y-%m-%d %H:%M"))
                 if name == "full-size quarter":
                     row["whole_cell_run_h"] = row["seed_run_h"] * WHOLE_CELL_GRAINS / len(sim.particles)
+                    row["whole_cell_run_h_best"] = row["seed_run_h_best"] * WHOLE_CELL_GRAINS / len(sim.particles)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
                 with open(OUT, "a") as fh:
                     fh.write(json.dumps(row) + "\n")
-    print("| cell | grains | threads | dt | M particle-steps/s | wall per simulated s | 50 s of shear |")
+    print("| cell | grains | threads | dt | M particle-steps/s, median (best block) | wall per simulated s | "
+          "50 s of shear, median (best block) |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['cell']} | {r['particles']} | {r['threads']} | t_c/{r['steps_per_contact']:g} | "
-              f"{r['psteps'] / 1e6:.2f} | {r['wall_per_simulated_s'] / 60:.1f} min | {r['seed_run_h']:.1f} h |")
+              f"{r['psteps'] / 1e6:.2f} ({r['psteps_best'] / 1e6:.2f}) | {r['wall_per_simulated_s'] / 60:.1f} min | "
+              f"{r['seed_run_h']:.1f} h ({r['seed_run_h_best']:.1f} h) |")
 
 
 if __name__ == "__main__":
