@@ -506,27 +506,32 @@ def _turn(c, s, a, i):
 
 
 @njit(cache=True, inline="always")
-def wrap_into_sector(i, pos, vel, omega, wall_xi, periodic, wrap):
-    """``wrap_sector`` for particle i: 1 if it turned, else 0."""
-    phi = math.atan2(pos[i, 1], pos[i, 0])
-    if phi < 0.0:
-        code = ROTATE_ON
-    elif phi >= periodic.sector[0]:
-        code = ROTATE_BACK
-    else:
-        wrap[i] = NO_IMAGE
-        return 0
-    wrap[i] = code
-    c, s = periodic.rotation[code, 0], periodic.rotation[code, 1]
-    _turn(c, s, pos, i)
-    _turn(c, s, vel, i)
-    _turn(c, s, omega, i)
-    if wall_xi is not None:
-        for w in range(wall_xi.shape[1]):
-            x, y = wall_xi[i, w, 0], wall_xi[i, w, 1]
-            wall_xi[i, w, 0] = c * x - s * y
-            wall_xi[i, w, 1] = s * x + c * y
-    return 1
+def wrap_sector_range(i0, i1, pos, vel, omega, wall_xi, sector, rotation, wrap):
+    """``wrap_sector`` for particles i0 ≤ i < i1 (the CUDA build calls it for one particle per thread), α =
+    ``sector`` [rad], ``rotation`` the image codes' (cos, sin): returns how many turned. The loop is here,
+    so a CPU build pays the arrays' reference counts once, not per particle."""
+    turned = 0
+    for i in range(i0, i1):
+        phi = math.atan2(pos[i, 1], pos[i, 0])
+        if phi < 0.0:
+            code = ROTATE_ON
+        elif phi >= sector:
+            code = ROTATE_BACK
+        else:
+            wrap[i] = NO_IMAGE
+            continue
+        wrap[i] = code
+        c, s = rotation[code, 0], rotation[code, 1]
+        _turn(c, s, pos, i)
+        _turn(c, s, vel, i)
+        _turn(c, s, omega, i)
+        if wall_xi is not None:
+            for w in range(wall_xi.shape[1]):
+                x, y = wall_xi[i, w, 0], wall_xi[i, w, 1]
+                wall_xi[i, w, 0] = c * x - s * y
+                wall_xi[i, w, 1] = s * x + c * y
+        turned += 1
+    return turned
 
 
 @njit(cache=True)
@@ -534,10 +539,7 @@ def wrap_sector(pos, vel, omega, wall_xi, periodic, wrap):
     """Turn every centre that has left the sector 0 ≤ φ < α back into it (by ±α about the z axis), its
     velocity, angular velocity and particle-wall springs with it (the cell's walls are symmetric about
     that axis). ``wrap[i]`` records the turn as an image code (NO_IMAGE: none). Returns how many turned."""
-    turned = 0
-    for i in range(pos.shape[0]):
-        turned += wrap_into_sector(i, pos, vel, omega, wall_xi, periodic, wrap)
-    return turned
+    return wrap_sector_range(0, pos.shape[0], pos, vel, omega, wall_xi, periodic.sector[0], periodic.rotation, wrap)
 
 
 @njit(cache=True)

@@ -10,7 +10,8 @@ memory bandwidth (a STREAM-like triad, compiled) and clock.
 
 Rows go to ``studies/benchmarks/profile.jsonl``; a markdown table is printed. With ``--scene`` it profiles a
 scene from a settled state instead, the force pass split into its parts per chunk (pair loop, deferred
-bridge pass, walls), each part called on its own on the states of successive steps:
+bridge pass, walls), each part called on its own on the states of successive steps, and the neighbour
+build with its near-wall marks and sector wrap:
 
     PYTHONPATH=. python studies/benchmarks/profile_step.py --scene models/split-bottom.toml \
         --start /tmp/wetdem-tts-split-bottom.toml-41503.npz --threads 1,2   # time_to_science.py's state
@@ -188,6 +189,26 @@ def force_parts(sim, steps):
     return spent / steps
 
 
+def build_parts(sim, repeats=5):
+    """Seconds of one neighbour build (``engine.rebuild``) on the current state, and of its near-wall marks
+    and sector wrap alone (0 where the scene has none), medians of ``repeats``."""
+    from wetdem.geometry.walls import mark_near_walls
+    from wetdem.neighbors import wrap_sector
+    P, walls, periodic, S = sim.P, sim.walls, sim.periodic, sim.scratch
+    sector = periodic is not None and periodic.sector[0] > 0.0
+    calls = {"build": lambda: engine.rebuild(P, sim.F, sim.NL, sim.NS, sim.grid, S, sim.params, sim.counters, walls,
+                                             periodic, sim.liquid),
+             "near": lambda: walls is not None and mark_near_walls(walls, P.pos, P.radius, P.inv_mass,
+                                                                   sim.params[engine.REACH]),
+             "wrap": lambda: sector and wrap_sector(P.pos, P.vel, P.omega, None if walls is None else walls.xi,
+                                                    periodic, S.wrap)}
+    out = {}
+    for name, call in calls.items():
+        call()
+        out[name] = float(np.median([_timed(call) for _ in range(repeats)]))
+    return out
+
+
 def scene_profile(path, start, threads, steps):
     """The force pass's parts (``force_parts``) and the whole step of scene ``path`` from the settled state
     ``start``, printed per chunk."""
@@ -205,6 +226,9 @@ def scene_profile(path, start, threads, steps):
     for c, (zero, pairs, bridges, walls) in enumerate(parts):
         print(f"  chunk {c}: zero {1e3 * zero:.2f} ms, pair loop {1e3 * pairs:.2f} ms, bridge pass "
               f"{1e3 * bridges:.2f} ms, walls {1e3 * walls:.2f} ms")
+    build = build_parts(sim)
+    print(f"  neighbour build {1e3 * build['build']:.1f} ms, of which near-wall marks {1e3 * build['near']:.2f} ms "
+          f"and sector wrap {1e3 * build['wrap']:.2f} ms")
 
 
 def table(rows, bandwidth):

@@ -18,9 +18,9 @@ from ..engine import (EVALUATE, IDLE, add_pair_load, bridge_work, evaluated_brid
                       viscous_wall_range, wall_range)
 from ..liquid import BREAK, FORM, apply_events, evaporate
 from ..pair_loop import turn_xy
-from ..geometry.walls import move_walls, near_mask, record_wall_build
+from ..geometry.walls import mark_near_range, move_walls, record_wall_build
 from ..neighbors import (carry_of, cell_index, particle_pairs, shape_grid, turn_pairs_of, wrap_into_box,
-                         wrap_into_sector)
+                         wrap_sector_range)
 from ..state import image_position
 
 # threads per block, a power of two (the shared arrays of the reductions and the scan have this length); the
@@ -91,7 +91,7 @@ def zero_ints(a, n):
 def wrap_sector(pos, vel, omega, wall_xi, periodic, wrap, turned):
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        if wrap_into_sector(i, pos, vel, omega, wall_xi, periodic, wrap):
+        if wrap_sector_range(i, i + 1, pos, vel, omega, wall_xi, periodic.sector[0], periodic.rotation, wrap):
             cuda.atomic.add(turned, 0, 1)
 
 
@@ -247,7 +247,8 @@ def mark_build(pos, pos_at_build, radius, inv_mass, walls, reach):
         pos_at_build[i, 1] = pos[i, 1]
         pos_at_build[i, 2] = pos[i, 2]
         if walls is not None:
-            walls.near[i] = near_mask(i, walls, pos, radius, inv_mass, reach)
+            mark_near_range(i, i + 1, walls.kind, walls.point, walls.direction, walls.radius, walls.inside,
+                            walls.span_at_build, walls.near, pos, radius, inv_mass, reach)
 
 
 # ---- forces --------------------------------------------------------------------------------------------

@@ -20,38 +20,46 @@ WALL_KINDS = {"plane": PLANE, "cylinder": CYLINDER}
 
 @njit(cache=True, inline="always")
 def wall_distance(kind, point, direction, radius, inside, span, w, x0, x1, x2):
-    """Distance from a centre to wall ``w``'s surface and the unit normal from the wall to the centre.
+    """Distance from a centre to wall ``w``'s surface and the unit normal from the wall to the centre
+    (``surface_distance`` of that wall's row of the wall arrays)."""
+    return surface_distance(kind[w], point[w, 0], point[w, 1], point[w, 2], direction[w, 0], direction[w, 1],
+                            direction[w, 2], radius[w], inside[w], span[w, 0], span[w, 1], x0, x1, x2)
+
+
+@njit(cache=True, inline="always")
+def surface_distance(kind, p0, p1, p2, e0, e1, e2, radius, inside, lo, hi, x0, x1, x2):
+    """Distance from the centre x to a wall's surface and the unit normal from the wall to the centre, the
+    wall given by scalars: its kind, point p, unit normal or axis ê, radius R, inside flag and span
+    [lo, hi) (a plane's; m).
 
     Plane: d = (x − p)·n̂, for a centre whose distance ρ from the normal through p lies in the plane's
     span [r_min, r_max) (elsewhere d = ∞: no contact).  Cylinder of radius R about axis ê through p, with
     ρ the distance of x from the axis: inside d = R − ρ, n̂ towards the axis; outside d = ρ − R, n̂ away
-    from it.
+    from it. Scalars only: a loop over the particles that calls it pays no reference counts.
     """
-    p0 = x0 - point[w, 0]
-    p1 = x1 - point[w, 1]
-    p2 = x2 - point[w, 2]
-    e0, e1, e2 = direction[w, 0], direction[w, 1], direction[w, 2]
-    along = p0 * e0 + p1 * e1 + p2 * e2
-    if kind[w] == PLANE:
-        lo, hi = span[w, 0], span[w, 1]
+    q0 = x0 - p0
+    q1 = x1 - p1
+    q2 = x2 - p2
+    along = q0 * e0 + q1 * e1 + q2 * e2
+    if kind == PLANE:
         if lo > 0.0 or hi < math.inf:
-            q0 = p0 - along * e0
-            q1 = p1 - along * e1
-            q2 = p2 - along * e2
-            rho2 = q0 * q0 + q1 * q1 + q2 * q2
+            r0 = q0 - along * e0
+            r1 = q1 - along * e1
+            r2 = q2 - along * e2
+            rho2 = r0 * r0 + r1 * r1 + r2 * r2
             if rho2 < lo * lo or rho2 >= hi * hi:
                 return math.inf, e0, e1, e2
         return along, e0, e1, e2
-    q0 = p0 - along * e0
-    q1 = p1 - along * e1
-    q2 = p2 - along * e2
-    rho = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    r0 = q0 - along * e0
+    r1 = q1 - along * e1
+    r2 = q2 - along * e2
+    rho = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
     if rho == 0.0:
-        return radius[w], 1.0, 0.0, 0.0
+        return radius, 1.0, 0.0, 0.0
     inv = 1.0 / rho
-    if inside[w]:
-        return radius[w] - rho, -q0 * inv, -q1 * inv, -q2 * inv
-    return rho - radius[w], q0 * inv, q1 * inv, q2 * inv
+    if inside:
+        return radius - rho, -r0 * inv, -r1 * inv, -r2 * inv
+    return rho - radius, r0 * inv, r1 * inv, r2 * inv
 
 
 @njit(cache=True, inline="always")
@@ -97,8 +105,8 @@ def mark_near_walls(walls, pos, radius, inv_mass, reach):
     so the force pass tests only those walls (a plane's span is widened by the reach, since a centre
     moves less than that between builds); the walls' positions at this build are recorded."""
     record_wall_build(walls, reach)
-    for i in range(pos.shape[0]):
-        walls.near[i] = near_mask(i, walls, pos, radius, inv_mass, reach)
+    mark_near_range(0, pos.shape[0], walls.kind, walls.point, walls.direction, walls.radius, walls.inside,
+                    walls.span_at_build, walls.near, pos, radius, inv_mass, reach)
 
 
 @njit(cache=True)
@@ -112,16 +120,21 @@ def record_wall_build(walls, reach):
 
 
 @njit(cache=True, inline="always")
-def near_mask(i, walls, pos, radius, inv_mass, reach):
-    """The walls within r_i + reach of moving particle i, as bits (``mark_near_walls``)."""
-    mask = 0
-    if inv_mass[i] > 0.0:
-        for w in range(walls.kind.shape[0]):
-            dist, n0, n1, n2 = wall_distance(walls.kind, walls.point, walls.direction, walls.radius,
-                                             walls.inside, walls.span_at_build, w, pos[i, 0], pos[i, 1], pos[i, 2])
-            if dist < radius[i] + reach:
-                mask |= 1 << w
-    return mask
+def mark_near_range(i0, i1, kind, point, direction, wall_radius, inside, span, near, pos, radius, inv_mass, reach):
+    """near[i] for i0 ≤ i < i1: the walls within r_i + reach of moving particle i, as bits
+    (``mark_near_walls``; the CUDA build calls it for one particle per thread). The loop is here and the
+    distance takes scalars, so a CPU build pays the arrays' reference counts once, not per particle."""
+    for i in range(i0, i1):
+        mask = 0
+        if inv_mass[i] > 0.0:
+            x0, x1, x2 = pos[i, 0], pos[i, 1], pos[i, 2]
+            for w in range(kind.shape[0]):
+                dist, n0, n1, n2 = surface_distance(kind[w], point[w, 0], point[w, 1], point[w, 2], direction[w, 0],
+                                                    direction[w, 1], direction[w, 2], wall_radius[w], inside[w],
+                                                    span[w, 0], span[w, 1], x0, x1, x2)
+                if dist < radius[i] + reach:
+                    mask |= 1 << w
+        near[i] = mask
 
 
 @njit(cache=True, inline="always")
