@@ -1,6 +1,8 @@
 """The time-step error budget of the mini cell from the runs of studies/timestep/study.toml.
 
     python studies/timestep/figures.py [OUT]      # OUT: the study's run folder (default studies/results/timestep)
+    python studies/timestep/figures.py OUT --check K
+
 
 For every condition (dry, fixed 20 nl, migration at the water content of the same seed's fixed run) and
 resolution (dt = t_c/k) it takes the observables of each seed's run (``observables``) and
@@ -9,7 +11,8 @@ reference k = 50, each resolution's difference from the reference and its z = Δ
 and the trend: the slope of the observable against dt/t_c with one offset per seed, and the shift from
 t_c/50 it predicts at each k. Writes studies/timestep/figures/budget.md (the tables), budget.json (the
 numbers) and docs/figures/timestep-budget.png. Runs still missing are left out (the tables count the
-seeds).
+seeds). With ``--check K`` it compares the runs at t_c/K in OUT with the reference runs there, beside the
+trend of the committed budget.json, and writes figures/check-spcK.md instead (``check``).
 """
 import json
 import math
@@ -27,7 +30,7 @@ DEFAULT_OUT = os.path.join(ROOT, "studies", "results", "timestep")
 FIG = os.path.join(HERE, "figures")
 DOC_FIG = os.path.join(ROOT, "docs", "figures", "timestep-budget.png")
 REFERENCE = 50.0
-RESOLUTIONS = (50.0, 30.0, 20.0, 15.0, 10.0)   # the study's dt = t_c/k, reference first
+RESOLUTIONS = (50.0, 30.0, 25.0, 20.0, 15.0, 10.0)     # the study's dt = t_c/k, reference first
 CONDITIONS = ("dry", "fixed 20 nl", "migration 20 nl")
 
 PROFILES = ("R_c_z", "W_z")
@@ -217,8 +220,8 @@ def figure(table, path):
             ax.plot(measured, [abs(st["z"][k]) for k in measured], "o", ms=3, color=line.get_color())
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_xscale("log")
-        ax.set_xticks([10, 15, 20, 30, 50])
-        ax.set_xticklabels(["t_c/10", "t_c/15", "t_c/20", "t_c/30", "t_c/50"])
+        ax.set_xticks(RESOLUTIONS)
+        ax.set_xticklabels([f"t_c/{k:g}" for k in RESOLUTIONS])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("time step")
         ax.set_title(cond, fontsize=10)
@@ -229,6 +232,62 @@ def figure(table, path):
     fig.tight_layout(rect=(0, 0.16, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def check(root, k):
+    """The runs at t_c/k in ``root`` against the reference runs there, beside the trend of the committed
+    budget (figures/budget.json, fitted over its resolutions). Per observable: the measured difference Δ
+    from t_c/50 and its z (seed scatter pooled over these two resolutions), Δ in units of the budget's noise
+    floor, the shift at k, b (1/k − 1/50) in floors, of the budget's trend, of these runs' own (paired by
+    seed, with its t) and of the two slopes combined (weighted by 1/SE²; scalar observables); then, over the
+    scalar observables, χ² = Σ z² with its p-value, and how far these runs' reference means lie from the
+    budget's (in floors: 0 when the code gives the same trajectories)."""
+    from scipy.stats import chi2
+    runs = {key: obs for key, obs in load(root).items() if key[1] in (REFERENCE, k)}
+    table = budget(runs)
+    with open(os.path.join(FIG, "budget.json")) as fh:
+        committed = {(r["condition"], r["observable"]): r for r in json.load(fh)["rows"]}
+    first = RESOLUTIONS[1]
+    lever = (1.0 / k - 1.0 / REFERENCE) / (1.0 / first - 1.0 / REFERENCE)
+    lines = [f"| condition | observable | unit | Δ at t_c/{k:g} (z) | Δ / budget floor | trend shift / floor: "
+             f"budget | these runs (t) | combined | reference − budget's reference [floors] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    zs, trend_shifts, combined_shifts, refs = [], [], [], []
+    step = 1.0 / k - 1.0 / REFERENCE
+    for (cond, name), st in table.items():
+        old = committed.get((cond, name))
+        if name in CHECKS or old is None or not old["floor"] > 0:
+            continue
+        label, unit, scale, _ = OBSERVABLES[name]
+        trend = abs(old["shift"][str(first)]) * lever / old["floor"]
+        trend_shifts.append((trend, f"{cond}: {label}"))
+        own = abs(st["shift"][k]) / old["floor"]
+        ref = combined = math.nan
+        if name not in PROFILES:
+            zs.append(st["z"][k])
+            ref = (st["reference"] - old["reference"]) / old["floor"]
+            refs.append(abs(ref))
+            w_old, w_new = old["slope_se"] ** -2, st["slope_se"] ** -2
+            combined = abs(old["slope"] * w_old + st["slope"] * w_new) / (w_old + w_new) * step / old["floor"]
+            combined_shifts.append((combined, f"{cond}: {label}"))
+        lines.append(f"| {cond} | {label} | {unit} | {fmt(st['diff'][k], scale, 2)} ({fmt(st['z'][k], 1.0, 2)}) | "
+                     f"{fmt(abs(st['diff'][k]) / old['floor'], 1.0, 2)} | {trend:.2f} | {own:.2f} "
+                     f"({fmt(st['t'], 1.0, 2)}) | {fmt(combined, 1.0, 2)} | {fmt(ref, 1.0, 2)} |")
+    zs = np.array(zs)
+    worst, worst_combined = max(trend_shifts), max(combined_shifts)
+    lines += ["", f"Scalar observables: {len(zs)}; largest |z| {np.max(np.abs(zs)):.2f}, |z| > 2: "
+              f"{int(np.sum(np.abs(zs) > 2))}, χ² = {np.sum(zs ** 2):.1f} (p = {chi2.sf(np.sum(zs ** 2), len(zs)):.2g}); "
+              f"largest trend shift at t_c/{k:g}: budget {worst[0]:.2f} floors ({worst[1]}), combined "
+              f"{worst_combined[0]:.2f} floors ({worst_combined[1]}); largest |reference − budget's reference|: "
+              f"{max(refs):.2g} floors.", ""]
+    for cond in CONDITIONS:
+        costs = {kk: np.mean([o["cost_s"] for r, o in runs.items() if r[0] == cond and r[1] == kk]) for kk in (REFERENCE, k)}
+        lines.append(f"{cond}: mean wall time per run (3 s of shear, one thread) t_c/50 {costs[REFERENCE]:.0f} s, "
+                     f"t_c/{k:g} {costs[k]:.0f} s.")
+    text = "\n".join(lines) + "\n"
+    with open(os.path.join(FIG, f"check-spc{k:g}.md"), "w") as fh:
+        fh.write(text)
+    print(text)
 
 
 def main(root=DEFAULT_OUT):
@@ -254,4 +313,8 @@ def main(root=DEFAULT_OUT):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    if "--check" in sys.argv:
+        at = sys.argv.index("--check")
+        check(sys.argv[1] if at > 1 else DEFAULT_OUT, float(sys.argv[at + 1]))
+    else:
+        main(*sys.argv[1:])
