@@ -17,6 +17,8 @@ import xarray as xr
 
 from wetdem.cli import main
 from wetdem.errors import SceneError
+from wetdem.io.atomic import inputs_key
+from wetdem.scene import dumps
 from wetdem.study import ProgressLine, load_study, plan, run_study
 from wetdem.study.cluster import _client, _late_runs
 
@@ -359,9 +361,35 @@ def test_done_record_made_before_a_key_was_added(tmp_path):
     viscous = load_scene(MINI, {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11, "liquid.viscosity": 1e-3})
     assert viscous.settings(tmp_path, older)["liquid"]["viscosity"] == 1e-3
 
-    def key_of(known):
-        return "old" if known == older else "new"
-    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": "old", "settings": older}))
-    assert _read_done(str(tmp_path), key_of)["key"] == "old"
-    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": "old"}))
-    assert _read_done(str(tmp_path), key_of) is None
+    def key(part):
+        return inputs_key("run", part)
+    old_key = key(tomllib.loads(dumps(without)))
+    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": old_key, "settings": older}))
+    assert _read_done(str(tmp_path), scene, key)["key"] == old_key
+    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": old_key}))
+    assert _read_done(str(tmp_path), scene, key) is None
+
+
+def test_run_key_does_not_depend_on_the_order_keys_are_given_in(tmp_path):
+    """The same resolved scene gives the same key whether its keys come in one order or another, or a key is
+    given at its default or left out; a record keyed over the scene's TOML text (whose key order follows the
+    order given) is found, re-keyed with its old key kept, and then found by the scene given the other way."""
+    from wetdem.scene import SCHEMA, load_scene
+    from wetdem.study.tasks import _read_done, _scene_dict
+    skin = SCHEMA.keys["simulation"].keys["skin"].default      # not given by the mini cell's file
+    wet = {"liquid.mode": "fixed", "liquid.bridge_volume": 2e-11}
+    plain = load_scene(MINI, wet)
+    pinned = load_scene(MINI, dict(wet, **{"simulation.skin": skin}))
+    reversed_ = load_scene(MINI, {"simulation.skin": skin, "liquid.bridge_volume": 2e-11, "liquid.mode": "fixed"})
+    text = dumps(plain.settings(tmp_path))
+    assert text != dumps(pinned.settings(tmp_path))           # the TOML text follows the order given
+    key = lambda part: inputs_key("run", part)                 # noqa: E731
+    assert key(_scene_dict(plain, tmp_path)) == key(_scene_dict(pinned, tmp_path)) == key(_scene_dict(reversed_, tmp_path))
+    assert key(_scene_dict(load_scene(MINI, dict(wet, **{"simulation.skin": 2e-4})), tmp_path)) \
+        != key(_scene_dict(plain, tmp_path))
+    (tmp_path / "done.json").write_text(json.dumps({"status": "complete", "key": key(text), "result": {}}))
+    assert _read_done(str(tmp_path), pinned, key) is None     # the old key over another order: not found
+    found = _read_done(str(tmp_path), plain, key)
+    assert found["key"] == key(_scene_dict(plain, tmp_path)) and found["legacy_key"] == key(text)
+    assert json.loads((tmp_path / "done.json").read_text()) == found
+    assert _read_done(str(tmp_path), pinned, key) == found

@@ -16,8 +16,8 @@ cluster given by its scheduler address — and writes its own folder::
                                                 (and steps_per_contact, seed when swept)
     OUT/<run>/done.json                         written last: the run is complete
 
-``done.json`` carries a key (a hash of the resolved scene, its files named relative to the run's folder,
-and the study settings) and the names of the scene's keys; a re-run skips every run whose done.json holds
+``done.json`` carries a key (a hash of the resolved scene's values in any order, its files named relative
+to the run's folder, and the study settings) and the names of the scene's keys; a re-run skips every run whose done.json holds
 the same key, and redoes any other (a run killed before done.json — or one whose settings changed — is not
 complete). Scene keys added to wetdem after a run was made do not make it stale while they hold their
 defaults (a new key's default keeps the old behaviour), so finished runs committed with a study stay

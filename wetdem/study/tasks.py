@@ -8,6 +8,7 @@ study.nc (wetdem.study.dataset) and, last, done.json.
 import json
 import os
 import time
+import tomllib
 import traceback
 
 from ..analysis import study_bridge_volume
@@ -28,11 +29,14 @@ from .windows import LiquidWindows
 PARTIAL = "partial.npz"     # a study run's checkpoint while it runs (removed once study.nc is written)
 
 
-def _read_done(folder, key_of):
-    """The done.json record of the complete run in ``folder`` whose key is ``key_of(known)`` (None when
-    there is none). ``key_of(None)`` is the key over the whole scene; a record made before keys were added
-    to the scene matches ``key_of(record's setting names)``: the scene without the added keys, when they
-    hold their defaults."""
+def _read_done(folder, scene, key):
+    """The done.json record of the complete run in ``folder`` whose inputs are ``scene``'s (None when there
+    is none). ``key(part)`` is the folder's key with ``part`` standing for the resolved scene: taken over the
+    scene as a dict, so the order in which a scene file or a study gives its keys does not change it. A
+    record made before keys were added to the scene matches the scene without the added keys, when they
+    hold their defaults (its ``settings`` names the keys it knew). A record keyed over the scene's TOML text,
+    whose order followed the order the keys were given in, is matched by that key and re-keyed (its old key
+    kept as ``legacy_key``), so that a study whose keys were later given in another order finds it."""
     path = os.path.join(folder, "done.json")
     try:
         with open(path) as fh:
@@ -41,12 +45,21 @@ def _read_done(folder, key_of):
         return None
     if done.get("status") != "complete":
         return None
-    if done.get("key") == key_of(None):
-        return done
-    known = done.get("settings")
-    if known is not None and done.get("key") == key_of(known):
-        return done
+    for known in [None] if done.get("settings") is None else [None, done["settings"]]:
+        text = dumps(scene.settings(folder, known))
+        if done.get("key") == key(tomllib.loads(text)):
+            return done
+        if done.get("key") == key(text):
+            done = dict(done, key=key(_scene_dict(scene, folder)), legacy_key=done["key"],
+                        settings=setting_names(scene.settings(folder)))
+            _write_done(folder, done)
+            return done
     return None
+
+
+def _scene_dict(scene, folder):
+    """The resolved scene of a folder's key: its TOML read back (no None values, plain lists)."""
+    return tomllib.loads(dumps(scene.settings(folder)))
 
 
 def _write_done(folder, record):
@@ -103,21 +116,23 @@ def settle_task(study, seed=None, check_only=False):
         over.update(THREAD_OVERRIDES)
         scene = load_scene(study["scene"], over)
 
-        def key_of(known):
-            return inputs_key(name, dumps(scene.settings(folder, known)))
-        key = key_of(None)
-        done = _read_done(folder, key_of)
+        def key_of(part):
+            return inputs_key(name, part)
+        key = key_of(_scene_dict(scene, folder))
+        done = _read_done(folder, scene, key_of)
         path = os.path.join(folder, "settled.npz")
         if done is not None and os.path.isfile(path):
             return dict(done["result"], start=path, skipped=True)
         if check_only:
             return None
-        names = setting_names(scene.settings(folder))
+        names, identity, kept = setting_names(scene.settings(folder)), key, {}
         if done is not None:
             # the record matches but its filling is missing (a checkout without it): made again under the
-            # record's key, so that the complete runs made from this settling stay complete; the new
-            # filling's bits may differ from the lost one's (another CPU), its SHA-256 is recorded
-            key, names = done["key"], done.get("settings", names)
+            # record's keys (its own and the one its runs were keyed with), so that the complete runs made
+            # from this settling stay complete; the new filling's bits may differ from the lost one's
+            # (another CPU), its SHA-256 is recorded
+            key, names, identity = done["key"], done.get("settings", names), done["result"].get("key", done["key"])
+            kept = {k: done[k] for k in ("legacy_key",) if k in done}
         else:
             _refuse_other_inputs(folder, name)
         os.makedirs(folder, exist_ok=True)
@@ -127,12 +142,12 @@ def settle_task(study, seed=None, check_only=False):
         save_state(path, sim)
         wall = time.perf_counter() - t0
         free = int((sim.P.inv_mass > 0).sum())
-        result = {"name": name, "status": "complete", "key": key, "start": path, "wall_s": wall,
+        result = {"name": name, "status": "complete", "key": identity, "start": path, "wall_s": wall,
                   "n_particles": len(sim.P.radius), "n_free": free, "simulated_s": sim.time,
                   "steps": int(sim.step_count), "kinetic_energy": sim.kinetic_energy(), "sha256": file_sha256(path)}
         _write_done(folder, {"name": name, "key": key, "status": "complete",
                              "result": dict(result, start=os.path.basename(path)),   # no machine paths kept
-                             "settings": names})
+                             "settings": names, **kept})
         return dict(result, skipped=False)
     except Exception as exc:  # noqa: BLE001  (reported, never raised: the client shows it and goes on)
         return failure_result(name, exc)
@@ -162,12 +177,12 @@ def run_task(study, run, settled=None, matched=None, check_only=False):
         folder = os.path.join(study["out"], name)
         settle_key = None if settled is None else settled.get("key")
 
-        def key_of(known):
-            return inputs_key("run", dumps(scene.settings(folder, known)), study["duration"], study["window"],
-                              study["snapshot_interval"], run.get("mode"), run.get("dialect"),
-                              run.get("bridge_volume"), run.get("steps_per_contact"), run.get("seed"), settle_key)
-        key = key_of(None)
-        done = _read_done(folder, key_of)
+        def key_of(part):
+            return inputs_key("run", part, study["duration"], study["window"], study["snapshot_interval"],
+                              run.get("mode"), run.get("dialect"), run.get("bridge_volume"),
+                              run.get("steps_per_contact"), run.get("seed"), settle_key)
+        key = key_of(_scene_dict(scene, folder))
+        done = _read_done(folder, scene, key_of)
         if done is not None and os.path.isfile(os.path.join(folder, "study.nc")):
             return dict(done["result"], skipped=True)
         if check_only:
