@@ -544,6 +544,7 @@ def test_wetdem_run_writes_fields_and_inspect_summarises_them(tmp_path):
     out = tmp_path / "run"
     res = subprocess.run([sys.executable, "-m", "wetdem.cli", "run", os.path.join(ROOT, "models", "box-wet.toml"),
                           "--out", str(out), "--set", "particles.count=200", "--set", "simulation.duration=0.01",
+                          "--set", "simulation.dt=2e-5",       # divides the VTK interval: frames at 0, 5 and 10 ms
                           "--set", "output.vtk_interval=0.005", "--quiet"], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
     assert (out / "fields.nc").exists() and (out / "vtk" / "particles.pvd").exists()

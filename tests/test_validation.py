@@ -194,8 +194,8 @@ def test_good_state_still_starts(good_state, tmp_path):
 def test_duration_shorter_than_a_step_is_refused(tmp_path):
     _refused(dict(small_scene(duration=1e-6), simulation=dict(small_scene()["simulation"], duration=1e-6, dt=1e-5)),
              "simulation.duration", "one time step", "dt = 1e-05 s")
-    scene = _scene_file(tmp_path, small_scene(duration=1e-6))           # auto dt = t_c/30 = 2.0e-5 s
-    _one_line_refusal(["run", scene, "--out", str(tmp_path / "a"), "--quiet"], "simulation.duration", "dt = 2.0")
+    scene = _scene_file(tmp_path, small_scene(duration=1e-6))           # auto dt = t_c/25 = 2.4e-5 s
+    _one_line_refusal(["run", scene, "--out", str(tmp_path / "a"), "--quiet"], "simulation.duration", "dt = 2.4")
     scene = _scene_file(tmp_path, small_scene(), "ok.toml")
     _one_line_refusal(["run", scene, "--out", str(tmp_path / "b"), "--quiet", "--duration", "1e-7"], "--duration",
                       "one time step")

@@ -242,7 +242,7 @@ def likely_causes(sim):
     return (f"likely causes: particles placed overlapping at the start (their springs hold ½ k_n δ², released in "
             "the first steps), contacts too soft for their load (k_n δ carries the weight above), walls of a "
             "material stiffer than the particles (wall contacts do not enter t_c), or a dt too close to the "
-            f"stability bound t_c/1.57 ({dt}; the default is t_c/30)")
+            f"stability bound t_c/1.57 ({dt}; the default is t_c/25)")
 
 
 class Guard:

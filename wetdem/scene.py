@@ -99,9 +99,9 @@ SCHEMA = Table({
     "simulation": Table({
         "duration": Key("float", "s", "simulated time of sim.run()", 0.05, positive=True),
         "dt": Key("float", "s", "time step; auto = t_c/steps_per_contact", "auto", positive=True, auto=True),
-        "steps_per_contact": Key("float", "1", "auto dt = t_c / this (30: the largest dt whose effect on the mini "
+        "steps_per_contact": Key("float", "1", "auto dt = t_c / this (25: the largest dt whose effect on the mini "
                                  "cell's observables stays within their seed-to-seed noise, docs/performance.md; "
-                                 "50: the seed's t_c/50, 1.6 times slower)", 30.0, low=5.0),
+                                 "50: the seed's t_c/50, 1.8-1.9 times slower)", 25.0, low=5.0),
         "gravity": Key("vec3", "m/s^2", "gravitational acceleration", [0.0, 0.0, -9.81]),
         "output_interval": Key("float", "s", "interval of series.nc rows", 1e-3, positive=True),
         "seed": Key("int", "1", "random seed (generation, jitter)", 1, low=0, high=2 ** 63 - 1),

@@ -59,7 +59,7 @@ def record(row):
         fh.write(json.dumps(row) + "\n")
 
 
-PER_CONTACT = (10, 15, 20, 30, 50, 100, 200)   # dt = t_c/k of the pair-level rows
+PER_CONTACT = (10, 15, 20, 25, 30, 50, 100, 200)   # dt = t_c/k of the pair-level rows
 
 
 def collision(per_contact, phase, wall):

@@ -1,7 +1,7 @@
 """Time to science: wall time per simulated second of shear of the split-bottom cells at two time steps and
 on 1 and 2 threads, and the projected wall time of the seed's 50 s run.
 
-    python studies/split-bottom/time_to_science.py [--spc 50,30] [--threads 1,2] [--settle 0.4]
+    python studies/split-bottom/time_to_science.py [--spc 50,25] [--threads 1,2] [--settle 0.4]
 
 For each cell — the mini cell (models/split-bottom-mini.toml), a half-size quarter cell (the full quarter
 cell with every length scaled by 2^(-1/3) and half the grains) and the full-size quarter cell
@@ -60,7 +60,7 @@ def settled(model, over, settle):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spc", default="50,30", help="steps per contact time, comma-separated")
+    ap.add_argument("--spc", default="50,25", help="steps per contact time, comma-separated")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--settle", type=float, default=0.4, help="s of settling before the timing")
     ap.add_argument("--steps", type=int, default=300)
