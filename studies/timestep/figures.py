@@ -3,7 +3,6 @@
     python studies/timestep/figures.py [OUT]      # OUT: the study's run folder (default studies/results/timestep)
     python studies/timestep/figures.py OUT --check K
 
-
 For every condition (dry, fixed 20 nl, migration at the water content of the same seed's fixed run) and
 resolution (dt = t_c/k) it takes the observables of each seed's run (``observables``) and
 (``statistics``): the seed-to-seed scatter s pooled over the resolutions, the noise floor s/sqrt(n) of the
@@ -11,7 +10,7 @@ reference k = 50, each resolution's difference from the reference and its z = Δ
 and the trend: the slope of the observable against dt/t_c with one offset per seed, and the shift from
 t_c/50 it predicts at each k. Writes studies/timestep/figures/budget.md (the tables), budget.json (the
 numbers) and docs/figures/timestep-budget.png. Runs still missing are left out (the tables count the
-seeds). With ``--check K`` it compares the runs at t_c/K in OUT with the reference runs there, beside the
+seeds), but a run folder without every resolution of the committed budget.json does not replace it. With ``--check K`` it compares the runs at t_c/K in OUT with the reference runs there, beside the
 trend of the committed budget.json, and writes figures/check-spcK.md instead (``check``).
 """
 import json
@@ -248,12 +247,12 @@ def check(root, k):
     with open(os.path.join(FIG, "budget.json")) as fh:
         committed = {(r["condition"], r["observable"]): r for r in json.load(fh)["rows"]}
     first = RESOLUTIONS[1]
-    lever = (1.0 / k - 1.0 / REFERENCE) / (1.0 / first - 1.0 / REFERENCE)
+    step = 1.0 / k - 1.0 / REFERENCE
+    lever = step / (1.0 / first - 1.0 / REFERENCE)         # the budget's shift at ``first`` scaled to k
     lines = [f"| condition | observable | unit | Δ at t_c/{k:g} (z) | Δ / budget floor | trend shift / floor: "
              f"budget | these runs (t) | combined | reference − budget's reference [floors] |",
              "|---|---|---|---|---|---|---|---|---|"]
     zs, trend_shifts, combined_shifts, refs = [], [], [], []
-    step = 1.0 / k - 1.0 / REFERENCE
     for (cond, name), st in table.items():
         old = committed.get((cond, name))
         if name in CHECKS or old is None or not old["floor"] > 0:
@@ -293,6 +292,14 @@ def check(root, k):
 def main(root=DEFAULT_OUT):
     os.makedirs(FIG, exist_ok=True)
     runs = load(root)
+    committed = os.path.join(FIG, "budget.json")
+    if os.path.isfile(committed):
+        with open(committed) as fh:
+            had = {float(k) for k in json.load(fh)["verdict"]}
+        missing = sorted(had - {key[1] for key in runs}, reverse=True)
+        if missing:
+            sys.exit(f"figures.py: {root} has no runs at t_c/{', t_c/'.join(f'{k:g}' for k in missing)}, which "
+                     f"{committed} was made with; it is kept (compare one resolution with --check K)")
     table = budget(runs)
     verdicts = verdict(table)
     text = tables(table, runs) + "\n### Verdict per resolution\n\n| dt | z values | largest abs z | abs z > 2 | χ² | p | " \
